@@ -1,0 +1,1 @@
+"""Subjects, objectives, metrics, fitting and cohorts."""
