@@ -1,0 +1,140 @@
+"""Centre of mass (COM) from ground reaction forces.
+
+- Mass: mean total vertical force over whole strides (or, failing those, whole steps whose
+  every support is on a plate) divided by g; checked against the stated mass.
+- Motion: double integration of sum(F)/m - g.  Constants: mean forward velocity = the walking
+  speed, mean vertical velocity = 0 (periodicity); drift removed (the mean acceleration over the
+  whole-stride window is subtracted).
+- Absolute position: a SLIP's GRF points from the COP to the COM, so the offsets (cx, cy) of the
+  integrated trajectory solve, in least squares over all loaded samples of every foot,
+  Fx (Y + cy) - Fy (X + cx - p) = 0 (zero moment of each GRF about the COM; exact for SLIP data).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import cumulative_trapezoid
+
+G = 9.81
+
+#: Winter (2009), Biomechanics and Motor Control of Human Movement, Fig. 4.1: greater trochanter
+#: height 0.530 H (H = body height); the leg's COP-to-COM length adds the heel height.
+TROCHANTER_RATIO = 0.530
+
+
+def leg_length_from_height(height_m: float, *, ratio: float = TROCHANTER_RATIO,
+                           heel_m: float = 0.0) -> float:
+    """Leg length from body height by Winter's anthropometric ratio, plus a heel height."""
+    if not (height_m > 0 and math.isfinite(height_m)):
+        raise ValueError(f"height_m must be positive, got {height_m!r}")
+    return ratio * height_m + heel_m
+
+
+def window_mean(t, y, t0, t1) -> float:
+    """Time average of ``y`` over [t0, t1] (trapezoid, interpolated ends)."""
+    t = np.asarray(t, float)
+    inside = (t > t0) & (t < t1)
+    tt = np.r_[t0, t[inside], t1]
+    yy = np.r_[np.interp(t0, t, y), np.asarray(y)[inside], np.interp(t1, t, y)]
+    return float(np.trapezoid(yy, tt) / (t1 - t0))
+
+
+def mass_from_forces(t, fy_total, windows: list[tuple[float, float]]) -> float:
+    """Mass from the mean vertical force over ``windows`` (a list of (t0, t1), e.g. strides)."""
+    if not windows:
+        raise ValueError("no whole stride or step to average the vertical force over")
+    total = sum(window_mean(t, fy_total, a, b) * (b - a) for a, b in windows)
+    dur = sum(b - a for a, b in windows)
+    return total / dur / G
+
+
+def check_mass(mass_forces: float, mass_given: float, source: str, *, warn_pct: float = 1.0,
+               error_pct: float = 10.0, notes: list | None = None) -> float:
+    """Relative difference in %; warning above ``warn_pct``, ValueError above ``error_pct``."""
+    from .io.table import warn
+    diff = 100.0 * (mass_forces - mass_given) / mass_given
+    msg = (f"{source}: mass from the vertical force (sum of the fy columns over whole strides) "
+           f"{mass_forces:.2f} kg differs from the stated {mass_given:.2f} kg by {diff:+.2f} %")
+    if abs(diff) > error_pct:
+        raise ValueError(msg + f" (more than {error_pct} %): wrong mass, units or missing plate?")
+    if abs(diff) > warn_pct:
+        warn(msg, notes)
+    return diff
+
+
+def integrate_com(t, fx_total, fy_total, mass_kg: float, window: tuple[float, float],
+                  mean_vx: float):
+    """COM velocity and position (up to constant offsets) by double integration.
+
+    Returns ``(X, Y, vx, vy)``: vx has mean ``mean_vx`` and vy mean 0 over ``window``, after the
+    mean acceleration over ``window`` is removed (drift); X, Y start at 0 at ``window[0]``.
+    """
+    t = np.asarray(t, float)
+    ax = np.asarray(fx_total, float) / mass_kg
+    ay = np.asarray(fy_total, float) / mass_kg - G
+    a, b = window
+    ax = ax - window_mean(t, ax, a, b)
+    ay = ay - window_mean(t, ay, a, b)
+    vx = cumulative_trapezoid(ax, t, initial=0.0)
+    vy = cumulative_trapezoid(ay, t, initial=0.0)
+    vx += mean_vx - window_mean(t, vx, a, b)
+    vy -= window_mean(t, vy, a, b)
+    X = cumulative_trapezoid(vx, t, initial=0.0)
+    Y = cumulative_trapezoid(vy, t, initial=0.0)
+    X -= np.interp(a, t, X)
+    Y -= np.interp(a, t, Y)
+    return X, Y, vx, vy
+
+
+def locate_com(X, Y, loads: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]):
+    """Offsets (cx, cy) so that x = X + cx, y = Y + cy lies on every GRF's line of action.
+
+    ``loads`` = [(mask, fx, fy, cop_x)] per foot (mask: samples to use).  Returns
+    ``(cx, cy, rms)``, rms the RMS distance (m) of the COM from the lines of action.
+    """
+    rows, rhs, fmag = [], [], []
+    for mask, fx, fy, p in loads:
+        m = np.asarray(mask, bool)
+        rows.append(np.c_[-fy[m], fx[m]])
+        rhs.append(fy[m] * (X[m] - p[m]) - fx[m] * Y[m])
+        fmag.append(np.hypot(fx[m], fy[m]))
+    A = np.vstack(rows)
+    r = np.concatenate(rhs)
+    if A.shape[0] < 3:
+        raise ValueError("too few loaded samples to locate the COM from the GRF line of action")
+    sol, *_ = np.linalg.lstsq(A, r, rcond=None)
+    res = (A @ sol - r) / np.concatenate(fmag)  # moment arm of each GRF about the COM, m
+    return float(sol[0]), float(sol[1]), float(np.sqrt(np.mean(res**2)))
+
+
+def locate_com_with_leg_length(X, Y, loads, td_points, l0: float):
+    """Offsets (cx, cy) with the height set by the leg length: the mean COM-COP distance at the
+    touchdowns ``td_points`` = [(i.e. X(t0), Y(t0), p_td)] equals ``l0`` (eq. 4.1 inverted), and
+    cx from the GRF line of action given that height.  For real walking, whose GRFs point at a
+    point above the COM (a "virtual pivot"), this is less biased than :func:`locate_com`.
+    Returns ``(cx, cy, rms)``."""
+    from scipy.optimize import brentq
+    A_rows, r_rows, fm = [], [], []
+    for mask, fx, fy, p in loads:
+        m = np.asarray(mask, bool)
+        A_rows.append(np.c_[-fy[m], fx[m]])
+        r_rows.append(fy[m] * (X[m] - p[m]) - fx[m] * Y[m])
+        fm.append(np.hypot(fx[m], fy[m]))
+    A, r, fmag = np.vstack(A_rows), np.concatenate(r_rows), np.concatenate(fm)
+    pts = np.asarray(td_points, float)
+    if pts.size == 0:
+        raise ValueError("no touchdown with a known COM to set the COM height from the leg length")
+    cx, cy, _ = locate_com(X, Y, loads)
+    for _ in range(20):
+        def gap(c):
+            return float(np.mean(np.hypot(pts[:, 0] + cx - pts[:, 2], pts[:, 1] + c)) - l0)
+        lo = -pts[:, 1].min() + 1e-6
+        cy_new = brentq(gap, lo, lo + 10 * l0 + 10)
+        cx_new = float(np.linalg.lstsq(A[:, :1], r - A[:, 1] * cy_new, rcond=None)[0][0])
+        done = abs(cx_new - cx) < 1e-9 and abs(cy_new - cy) < 1e-9
+        cx, cy = cx_new, cy_new
+        if done:
+            break
+    res = (A @ np.array([cx, cy]) - r) / fmag
+    return cx, cy, float(np.sqrt(np.mean(res**2)))

@@ -1,0 +1,341 @@
+"""Solving periodic gaits: build once, solve many, verify every solution by re-simulation.
+
+``GaitProblem(case).solve()`` returns a :class:`GaitResult`; ``solve(case_dict)`` returns the SPEC
+section 9 RESULT dict.  A result is ``"solved"`` only when the event-driven simulator, started from
+the NLP's apex, is periodic to ``periodic_tol`` and its events agree with the NLP's to
+``event_tol``; otherwise the status and message say which check failed.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from slipfit.models.case import ApexState, Case, parse_case
+from slipfit.models.params import PARAM_SPECS, Params
+from slipfit.models.simulate import Gait, simulate
+
+from .guess import GaitGuess, initial_point
+from .simguess import find_walking_start, guess_from_gait
+from .transcription import GaitNLP, ObjectiveHook
+
+SOLVED_IPOPT = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+INFEASIBLE_IPOPT = ("Infeasible_Problem_Detected", "Restoration_Failed",
+                    "Search_Direction_Becomes_Too_Small")
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    """Discretisation, verification and solver settings.
+
+    Parameters
+    ----------
+    n_intervals : int or None
+        Shooting intervals per phase; None chooses them from the stiffness (see :func:`mesh_for`).
+    degree, scheme : int, str
+        Collocation integrator per interval (Legendre degree 3: order 6).
+    intervals_per_period : float
+        Auto mesh: intervals per leg-spring oscillation period 2 pi / sqrt(k~).
+    max_refinements : int
+        Mesh doublings tried when the re-simulation disagrees with the NLP (the error estimate).
+    periodic_tol, event_tol : float
+        Verification tolerances (SPEC/issue: 1e-6 and 1e-5).
+    ipopt : dict
+        Extra IPOPT options.
+    """
+
+    n_intervals: int | None = None
+    degree: int = 3
+    scheme: str = "legendre"
+    intervals_per_period: float = 6.0
+    min_intervals: int = 8
+    max_intervals: int = 120
+    max_refinements: int = 2
+    periodic_tol: float = 1e-6
+    event_tol: float = 1e-5
+    ipopt: tuple = ()
+
+    @classmethod
+    def from_dict(cls, raw: Mapping[str, Any] | None) -> "SolveOptions":
+        raw = dict(raw or {})
+        known = set(cls.__dataclass_fields__)
+        bad = set(raw) - known
+        if bad:
+            raise ValueError(f"unknown solve option(s) {sorted(bad)}; known: {sorted(known)}")
+        if "ipopt" in raw:
+            raw["ipopt"] = tuple(sorted(dict(raw["ipopt"]).items()))
+        return cls(**raw)
+
+
+def mesh_for(params: Params, durations: list[float], opts: SolveOptions) -> list[int]:
+    """Intervals per phase from the stiffest leg: ``intervals_per_period`` per 2 pi/sqrt(k~)."""
+    if opts.n_intervals is not None:
+        return [int(opts.n_intervals)] * len(durations)
+    kmax = max(params.values["k"].values())
+    knl = max(abs(v) for v in params.values["k_nl"].values())
+    omega = math.sqrt(kmax + knl * 0.01)
+    out = []
+    for T in durations:
+        n = math.ceil(opts.intervals_per_period * T * omega / (2 * math.pi) * 2)
+        out.append(int(min(max(n, opts.min_intervals), opts.max_intervals)))
+    return out
+
+
+_NLP_CACHE: dict[tuple, GaitNLP] = {}
+
+
+def build_nlp(case: Case, free: list[tuple[str, str]], gait_free: bool, mesh: list[int],
+              opts: SolveOptions, hook: ObjectiveHook | None = None, hook_key: Any = None) -> GaitNLP:
+    """A cached :class:`GaitNLP` for this structure (laws, free set, mesh, hook)."""
+    first = case.apex.leg if case.apex is not None else case.config.legs[0]
+    key = (case.config, tuple(free), case.gait_quantity, gait_free, tuple(mesh), opts.degree,
+           opts.scheme, first, hook_key if hook is not None else None)
+    nlp = _NLP_CACHE.get(key)
+    if nlp is None:
+        nlp = GaitNLP(case.config, free, gait_quantity=case.gait_quantity, gait_free=gait_free,
+                      n_intervals=mesh, degree=opts.degree, scheme=opts.scheme,
+                      objective_hook=hook, first_leg=first)
+        if len(_NLP_CACHE) > 64:
+            _NLP_CACHE.pop(next(iter(_NLP_CACHE)))
+        _NLP_CACHE[key] = nlp
+    return nlp
+
+
+@dataclass
+class GaitResult:
+    """A solved (or failed) gait with everything needed to inspect, re-solve or store it.
+
+    ``to_dict()`` gives exactly the SPEC section 9 RESULT (plus a few extra keys)."""
+
+    status: str
+    message: str
+    case: Case
+    params: Params
+    apex: ApexState | None = None
+    gait: Gait | None = None
+    nlp_values: dict[str, Any] | None = None
+    iterations: int = 0
+    wall_s: float = 0.0
+    event_error: float | None = None
+    periodicity_residual: float | None = None
+    mesh: list[int] = field(default_factory=list)
+    nlp: GaitNLP | None = field(default=None, repr=False)
+    x: np.ndarray | None = field(default=None, repr=False)
+    lam_x: np.ndarray | None = field(default=None, repr=False)
+    lam_g: np.ndarray | None = field(default=None, repr=False)
+    objective: float | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+    def to_dict(self) -> dict[str, Any]:
+        sim = self.gait.to_dict(self.case.scale) if self.gait is not None and self.gait.ok else None
+        out: dict[str, Any] = {
+            "status": self.status,
+            "message": self.message,
+            "params": self.params.to_dict(),
+            "apex": self.apex.to_dict() if self.apex is not None else None,
+            "events": sim["events"] if sim else [],
+            "outputs": sim["outputs"] if sim else None,
+            "periodicity_residual": self.periodicity_residual,
+            "solver": {"iterations": self.iterations, "wall_s": self.wall_s,
+                       "objective": self.objective, "mesh": list(self.mesh)},
+            "model": self.case.config.to_dict(),
+            "free": list(self.case.free),
+            "verification": {"event_error": self.event_error,
+                             "periodicity_residual": self.periodicity_residual},
+            "nlp": self.nlp_values,
+            "notes": list(self.notes),
+            "case": self.case.raw,
+        }
+        if self.case.scale is not None:
+            out["outputs_si"] = sim.get("outputs_si") if sim else None
+        return out
+
+
+def _event_error(nlp_events: list[dict], gait: Gait) -> float:
+    evs = [e for e in gait.events if e["t"] > 1e-12]
+    err, i = 0.0, 0
+    for ne in nlp_events:
+        while i < len(evs) and not (evs[i]["kind"] == ne["kind"] and evs[i]["leg"] == ne["leg"]):
+            i += 1
+        if i == len(evs):
+            return math.inf
+        err = max(err, abs(evs[i]["t"] - ne["t"]), abs(evs[i]["p"] - ne["p"]))
+        i += 1
+    return err
+
+
+class GaitProblem:
+    """One periodic-gait problem: laws, free set and objective fixed; values change per solve.
+
+    Parameters
+    ----------
+    case : dict or Case
+        A SPEC section 9 CASE.
+    objective_hook : callable, optional
+        ``hook(symbols) -> casadi.SX`` added to the objective (fitting layer).
+    hook_key : hashable, optional
+        Identifies the hook's structure for the NLP cache.
+    options : SolveOptions or dict, optional
+    """
+
+    def __init__(self, case: Mapping[str, Any] | Case, *, objective_hook: ObjectiveHook | None = None,
+                 hook_key: Any = None, options: SolveOptions | Mapping[str, Any] | None = None) -> None:
+        self.case = case if isinstance(case, Case) else parse_case(case)
+        self.options = options if isinstance(options, SolveOptions) else SolveOptions.from_dict(options)
+        self.hook, self.hook_key = objective_hook, hook_key
+        c = self.case
+        if c.gait_quantity is None:
+            if c.apex is None:
+                raise ValueError("the CASE needs apex_speed or energy")
+            c = replace(c, gait_quantity="apex_speed", gait_value=c.apex.vx)
+            self.case = c
+        self.free = c.free_params()
+        for name, _ in self.free:
+            if name not in c.config.used_params:
+                raise ValueError(f"free parameter {name!r} is not used by model cop={c.config.cop!r}, "
+                                 f"touchdown={c.config.touchdown!r} (it reads {list(c.config.used_params)})")
+        for name, leg in self.free:
+            lo, hi = PARAM_SPECS[name].fit_bounds
+            v = c.params.get(name, leg)
+            if not lo <= v <= hi:
+                raise ValueError(f"start value of free parameter {name}.{leg} = {v!r} is outside its "
+                                 f"bounds [{lo}, {hi}]")
+        self.gait_free = c.gait_quantity in c.free
+        self.notes: list[str] = []
+        moving = c.config.cop != "fixed"
+        if moving and not c.config.symmetric and not self.free and not self.gait_free:
+            self.gait_free = True
+            self.notes.append(f"asymmetric gait with a moving COP: vx periodicity is independent, so "
+                              f"{c.gait_quantity} was freed (kept closest to {c.gait_value:g})")
+
+    # ------------------------------------------------------------------
+    def _guess(self, params: Params) -> tuple[GaitGuess | None, Gait | None, str]:
+        c = self.case
+        steps = 1 if c.config.symmetric else 2
+        leg = c.apex.leg if c.apex is not None else c.config.legs[0]
+        kw = {c.gait_quantity: c.gait_value}
+        gait, report = find_walking_start(c.config, params, max(steps, 1), leg=leg,
+                                          apex_speed=kw.get("apex_speed"), energy=kw.get("energy"),
+                                          apex=c.apex)
+        if gait is None:
+            return None, None, report
+        return None, gait, report
+
+    def solve(self, params: Params | None = None, gait_value: float | None = None, *,
+              warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
+              guess_gait: Gait | None = None) -> GaitResult:
+        """Solve for ``params`` (default: the case's) and ``gait_value``; warm start from ``warm``."""
+        c = self.case
+        params = params or c.params
+        gv = c.gait_value if gait_value is None else gait_value
+        t_start = time.perf_counter()
+        notes = list(self.notes)
+        opts = self.options
+        x0 = lam_x0 = lam_g0 = None
+        if warm is not None and warm.x is not None and warm.nlp is not None:
+            nlp, mesh = warm.nlp, warm.mesh
+            x0, lam_x0, lam_g0 = warm.x, warm.lam_x, warm.lam_g
+            gait0 = warm.gait
+        else:
+            gait0 = guess_gait
+            if gait0 is None:
+                _, gait0, report = self._guess(params)
+                notes.append(report)
+                if gait0 is None:
+                    return GaitResult("infeasible", f"no initial guess: {report}", c, params,
+                                      wall_s=time.perf_counter() - t_start, notes=notes)
+            durations = self._durations(gait0)
+            mesh = mesh_for(params, durations, opts)
+            nlp = build_nlp(c, self.free, self.gait_free, mesh, opts, self.hook, self.hook_key)
+        iterations = 0
+        for attempt in range(opts.max_refinements + 1):
+            pvec = nlp.parameter_vector(params, gv, hook_values)
+            if x0 is None:
+                x0 = initial_point(nlp, guess_from_gait(gait0, nlp.plan, c.config.cop), params)
+            warm_run = lam_x0 is not None
+            solver = nlp.solver(warm=warm_run, ipopt=dict(opts.ipopt))
+            args = dict(x0=x0, p=pvec, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+            if warm_run:
+                args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+            sol = solver(**args)
+            stats = solver.stats()
+            iterations += int(stats.get("iter_count", 0))
+            x = np.array(sol["x"]).ravel()
+            g = np.array(sol["g"]).ravel()
+            values = nlp.evaluate(x, pvec)
+            sparams = Params(c.params.legs, values["params"])
+            status_ipopt = stats.get("return_status", "unknown")
+            common = dict(case=c, params=sparams, iterations=iterations, mesh=list(mesh), nlp=nlp, x=x,
+                          lam_x=np.array(sol["lam_x"]).ravel(), lam_g=np.array(sol["lam_g"]).ravel(),
+                          objective=float(sol["f"]), nlp_values={k: values[k] for k in ("outputs", "events")},
+                          notes=notes)
+            if status_ipopt not in SOLVED_IPOPT:
+                viol = nlp.violations(g)
+                where = "; ".join(f"{n} (by {v:.2e})" for n, v in viol[:4]) or "no constraint group violated"
+                status = "infeasible" if status_ipopt in INFEASIBLE_IPOPT else "not_converged"
+                return GaitResult(status, f"IPOPT: {status_ipopt}; violated: {where}",
+                                  wall_s=time.perf_counter() - t_start, **common)
+            ap = values["apex"]
+            apex = ApexState(ap["leg"], ap["dx"], ap["y"], ap["vx"], ap["cop_progress"],
+                             ap["cop_speed"], ap["theta_td"])
+            gait = simulate(c.config, sparams, apex, 2)
+            if not gait.ok:
+                return GaitResult("failed_verification",
+                                  f"the re-simulation from the NLP's apex fell: {gait.status}",
+                                  apex=apex, gait=gait, wall_s=time.perf_counter() - t_start, **common)
+            ev_err = _event_error(values["events"], gait)
+            per = gait.periodicity_residual()
+            if ev_err <= opts.event_tol and per is not None and per <= opts.periodic_tol:
+                return GaitResult("solved", f"solved and verified (IPOPT {status_ipopt}, {iterations} "
+                                  f"iterations; re-simulation: periodic to {per:.1e}, events to {ev_err:.1e})",
+                                  apex=apex, gait=gait, event_error=ev_err, periodicity_residual=per,
+                                  wall_s=time.perf_counter() - t_start, **common)
+            failed = []
+            if not ev_err <= opts.event_tol:
+                failed.append(f"events differ from the NLP's by {ev_err:.2e} > {opts.event_tol:g}")
+            if per is None or per > opts.periodic_tol:
+                failed.append(f"re-simulation not periodic: residual {per:.2e} > {opts.periodic_tol:g}")
+            last = GaitResult("failed_verification", "; ".join(failed), apex=apex, gait=gait,
+                              event_error=ev_err, periodicity_residual=per,
+                              wall_s=time.perf_counter() - t_start, **common)
+            if attempt == opts.max_refinements or min(mesh) >= opts.max_intervals:
+                return last
+            # error estimate failed: refine the mesh and re-solve from the re-simulated gait
+            mesh = [min(2 * n, opts.max_intervals) for n in mesh]
+            notes.append(f"mesh refined to {mesh} ({failed[0]})")
+            nlp = build_nlp(c, self.free, self.gait_free, mesh, opts, self.hook, self.hook_key)
+            gait0 = gait
+            x0 = lam_x0 = lam_g0 = None
+        return last  # pragma: no cover
+
+    def _durations(self, gait: Gait) -> list[float]:
+        g = guess_from_gait(gait, self.plan, self.case.config.cop)
+        return [p.T for p in g.phases]
+
+    @property
+    def plan(self):
+        from .phases import phase_plan
+        first = self.case.apex.leg if self.case.apex is not None else self.case.config.legs[0]
+        return phase_plan(self.case.config.legs, self.case.config.symmetric, first)
+
+
+def solve(case: Mapping[str, Any], **options: Any) -> dict[str, Any]:
+    """Solve a SPEC section 9 CASE; return the RESULT dict (``status`` says what failed, if anything).
+
+    Keyword options are :class:`SolveOptions` fields.  Invalid input gives status
+    ``"invalid_input"`` with the error message.
+    """
+    try:
+        problem = GaitProblem(case, options=options)
+    except ValueError as exc:
+        return {"status": "invalid_input", "message": str(exc), "params": None, "apex": None,
+                "events": [], "outputs": None, "periodicity_residual": None,
+                "solver": {"iterations": 0, "wall_s": 0.0}}
+    return problem.solve().to_dict()

@@ -1,0 +1,145 @@
+"""The real OpenSim recordings in ../shared/data/real: figures of their README."""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slipfit.fits.ingest import (add_ingest_parser, cop_travel_vs_threshold, grf_from_gait_cycle_pct,
+                                 ingest)
+from slipfit.fits.io import IngestWarning, read_mot_forces
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real"
+TM = REAL / "opensim_subject01_treadmill"
+OG = REAL / "opensim_darpa11_overground"
+BELT = 1.13
+
+
+def _need(path):
+    if not path.exists():
+        pytest.skip(f"real data not found: {path}")
+
+
+@pytest.fixture(scope="module")
+def treadmill():
+    _need(TM / "subject01_walk1_grf_15s.mot")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IngestWarning)
+        t0 = time.perf_counter()
+        s = ingest([TM / "subject01_walk1_grf_15s.mot"], 72.6, belt_speed=BELT, height_m=1.8034)
+        s["_wall"] = time.perf_counter() - t0
+    return s
+
+
+@pytest.fixture(scope="module")
+def overground():
+    _need(OG / "grf_walk.mot")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IngestWarning)
+        return ingest([OG / "grf_walk.mot", OG / "grf_walk.xml"], 85.07, height_m=1.829)
+
+
+def test_treadmill_readme_figures(treadmill):
+    s = treadmill
+    assert s["_wall"] < 3.0
+    p = s["provenance"]
+    assert abs(p["mass_from_forces_kg"][0] / 72.6 - 1) < 0.01
+    T, sp, n = s["targets"], p["spreads"], p["counts"]
+    assert n["stance_time"] == {"R": 12, "L": 11}
+    assert T["stance_time"]["R"] == pytest.approx(0.780, abs=0.003)
+    assert T["stance_time"]["L"] == pytest.approx(0.772, abs=0.003)
+    assert sp["stance_time"]["R"] == pytest.approx(0.014, abs=0.003)
+    assert sp["stance_time"]["L"] == pytest.approx(0.010, abs=0.003)
+    ds = np.mean(list(T["double_support"].values()))
+    assert ds == pytest.approx(0.164, abs=0.004)
+    assert T["stride_time"] == pytest.approx(1.228, abs=0.003)
+    assert p["spreads"]["stride_time_same_foot"]["sd"] == pytest.approx(0.012, abs=0.003)
+    peak_bw = max(T["peak_fy"].values()) / (72.6 * 9.81)
+    assert peak_bw == pytest.approx(1.11, abs=0.02)
+    # belt frame: the walking speed equals the belt speed to within a few %
+    assert s["speed_mps"] == pytest.approx(BELT, rel=0.03)
+    assert s["legs"] == ["R", "L"] and set(s["grf"]) == {"R", "L"}
+    json.dumps(s)  # JSON-safe
+
+
+def test_treadmill_cop_travel_vs_threshold():
+    _need(TM / "subject01_walk1_grf_15s.mot")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IngestWarning)
+        tab = read_mot_forces(TM / "subject01_walk1_grf_15s.mot")
+    rows = cop_travel_vs_threshold(tab, BELT, thresholds=(10.0, 20.0, 50.0, 100.0))
+    r20 = [r for r in rows if r["threshold_n"] == 20.0]
+    for r in r20:
+        # README: the COP moves ~0.52 m backwards in the lab frame during stance
+        assert r["lab"][0] == pytest.approx(-0.52, abs=0.04)
+        # belt frame = lab + belt * stance time (independent arithmetic)
+        assert r["belt"][0] == pytest.approx(r["lab"][0] + BELT * r["stance_time"][0], abs=0.01)
+        assert 0.25 < r["belt"][0] < 0.45
+    # a higher threshold shortens the stance and so the belt-frame travel
+    for foot in ("R", "L"):
+        b = [r["belt"][0] for r in rows if r["foot"] == foot]
+        st = [r["stance_time"][0] for r in rows if r["foot"] == foot]
+        assert st == sorted(st, reverse=True)
+        assert b[0] > b[-1]
+
+
+def test_overground_readme_figures(overground):
+    s = overground
+    p = s["provenance"]
+    assert abs(p["mass_from_forces_kg"][0] / 85.07 - 1) < 0.01
+    T = s["targets"]
+    # README: stances 0.268-1.0235 (R), 0.8365-1.5895 (L), 1.412-2.1675 (R)
+    assert T["stance_time"]["R"] == pytest.approx(np.mean([1.0235 - 0.268, 2.1675 - 1.412]), abs=0.002)
+    assert T["stance_time"]["L"] == pytest.approx(1.5895 - 0.8365, abs=0.002)
+    assert T["double_support"]["L"] == pytest.approx(1.0235 - 0.8365, abs=0.002)
+    assert T["double_support"]["R"] == pytest.approx(1.5895 - 1.412, abs=0.002)
+    assert T["stride_time"] == pytest.approx(1.144, abs=0.002)
+    # step lengths 0.68 and 0.735 m (README, "COP at contact"): heel-to-heel within 2.5 cm,
+    # stride length within 1 cm
+    assert T["step_length"]["L"] == pytest.approx(0.68, abs=0.025)
+    assert T["step_length"]["R"] == pytest.approx(0.735, abs=0.025)
+    assert T["stride_length"] == pytest.approx(0.68 + 0.735, abs=0.01)
+    # ~1.25 m/s (sacrum marker)
+    assert s["speed_mps"] == pytest.approx(1.25, abs=0.05)
+    assert p["mass_windows"][0]["kind"] == "steps"
+    assert any("no whole stride" in w and "grf_walk.mot" in w for w in p["warnings"])
+
+
+def test_overground_mass_mismatch_raises():
+    _need(OG / "grf_walk.mot")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IngestWarning)
+        with pytest.raises(ValueError, match=r"grf_walk\.mot.*85\.\d\d kg.*stated 70\.00 kg"):
+            ingest([OG / "grf_walk.mot", OG / "grf_walk.xml"], 70.0)
+
+
+def test_gait_cycle_pct_curves():
+    pct = np.linspace(0, 100, 51)
+    g = grf_from_gait_cycle_pct(pct, np.sin(pct / 10), 1 + 0 * pct, unit="BW", stance_end_pct=62,
+                                stride_time_s=1.2)
+    assert g["axis"] == "gait_cycle_pct" and g["unit"] == "BW"
+    assert g["t"][-1] <= 62 and g["t_s"][-1] == pytest.approx(g["t"][-1] / 100 * 1.2)
+    with pytest.raises(ValueError):
+        grf_from_gait_cycle_pct(pct[::-1], pct, pct)
+
+
+def test_cli_hook(tmp_path, monkeypatch):
+    _need(OG / "grf_walk.mot")
+    parser = argparse.ArgumentParser(prog="slipfit")
+    sub = parser.add_subparsers(dest="cmd")
+    add_ingest_parser(sub)
+    out = tmp_path / "s.json"
+    args = parser.parse_args(["ingest", str(OG / "grf_walk.mot"), str(OG / "grf_walk.xml"),
+                              "--mass", "85.07", "--out", str(out)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IngestWarning)
+        assert args.func(args) == 0
+    s = json.loads(out.read_text())
+    for key in ("id", "mass_kg", "leg_length_m", "speed_mps", "legs", "targets", "grf", "params", "provenance"):
+        assert key in s
+    assert s["id"] == "grf_walk" and s["mass_kg"] == 85.07

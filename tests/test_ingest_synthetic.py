@@ -1,0 +1,185 @@
+"""Round trip: a synthetic SLIP recording (independent scipy simulator in _slip_synth.py) through
+the ingest pipeline gives back its events, COM, stiffness, COP slope and spatio-temporal data."""
+from __future__ import annotations
+
+import importlib.util
+import math
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slipfit.fits.ingest import analyse_table, ingest_table
+from slipfit.fits.io import IngestWarning, build_table
+
+_spec = importlib.util.spec_from_file_location("_slip_synth", Path(__file__).with_name("_slip_synth.py"))
+synth = importlib.util.module_from_spec(_spec)
+sys.modules["_slip_synth"] = synth
+_spec.loader.exec_module(synth)
+
+
+@pytest.fixture(scope="module", params=[0.0, 0.15], ids=["fixed_pivot", "omega2_mu0.15"])
+def rec(request):
+    ts, feet, truth = synth.recording(mu=request.param, rate=1000.0)
+    table = build_table(ts, feet, source=f"synthetic_mu{request.param}", columns={f: {} for f in feet})
+    return ts, feet, truth, table
+
+
+def _table(rec):
+    return rec[3]
+
+
+def test_events_within_one_sample(rec):
+    ts, feet, truth, table = rec
+    an = analyse_table(table, truth["mass"], refine_events=True)
+    dt = 1.0 / truth["rate"]
+    for foot in ("R", "L"):
+        got_td = sorted(s.t_td for s in an["stance_objects"] if s.foot == foot and s.td_observed)
+        got_lo = sorted(s.t_lo for s in an["stance_objects"] if s.foot == foot and s.lo_observed)
+        want_td = [t for t in truth["td"][foot] if ts[0] < t < ts[-1]]
+        want_lo = [t for t in truth["lo"][foot] if ts[0] < t < ts[-1]]
+        assert len(got_td) == len(want_td) and len(got_lo) == len(want_lo)
+        assert np.max(np.abs(np.subtract(got_td, want_td))) < dt
+        assert np.max(np.abs(np.subtract(got_lo, want_lo))) < dt
+
+
+def test_threshold_events_match_truth_crossings(rec):
+    """Without refinement, events sit where the noise-free force crosses 20 N."""
+    ts, feet, truth, table = rec
+    an = analyse_table(table, truth["mass"], threshold_n=20.0)
+    dt = 1.0 / truth["rate"]
+    for foot in ("R", "L"):
+        # independent: first sample of each loaded run above 20 N in the noisy data, one sample
+        fy = feet[foot]["fy"]
+        up = [i for i in range(50, fy.size) if fy[i] >= 20 and np.all(fy[i - 50:i] < 20)]
+        got = sorted(s.t_td for s in an["stance_objects"] if s.foot == foot and s.td_observed)
+        assert len(got) == len(up)
+        assert np.all(np.abs(np.asarray(got) - ts[up]) <= dt)
+
+
+def test_com_within_1mm_and_mass(rec):
+    ts, feet, truth, table = rec
+    an = analyse_table(table, truth["mass"], refine_events=True)
+    com = an["com"]
+    v0, v1 = com["valid"]
+    m = (ts >= v0) & (ts <= v1)
+    assert m.mean() > 0.8
+    assert np.max(np.abs(com["x"][m] - truth["x"][m])) < 1e-3
+    assert np.max(np.abs(com["y"][m] - truth["y"][m])) < 1e-3
+    assert np.max(np.abs(com["vx"][m] - truth["vx"][m])) < 5e-3
+    assert abs(an["mass_from_forces_kg"] / truth["mass"] - 1) < 1e-3
+
+
+def test_stiffness_mu_leg_length_angles(rec):
+    ts, feet, truth, table = rec
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", IngestWarning)
+        subj = ingest_table(table, truth["mass"], refine_events=True)
+    assert abs(subj["leg_length_m"] / truth["l0"] - 1) < 1e-3
+    for leg in ("R", "L"):
+        assert subj["params"]["k"][leg] == pytest.approx(truth["k"], rel=0.02)
+        assert subj["provenance"]["r2"]["k"][leg] > 0.99
+        assert subj["params"]["td_angle"][leg] == pytest.approx(truth["theta_td"], abs=2e-3)
+        if truth["mu"] == 0:
+            assert abs(subj["params"]["mu"][leg]) < 0.01
+        else:
+            assert subj["params"]["mu"][leg] == pytest.approx(truth["mu"], rel=0.02)
+            assert subj["provenance"]["r2"]["mu"][leg] > 0.99
+
+
+def test_spatiotemporal_targets(rec):
+    ts, feet, truth, table = rec
+    subj = ingest_table(table, truth["mass"], refine_events=True)
+    T = subj["targets"]
+    td, lo = truth["td"], truth["lo"]
+    # independent: from the simulator's own event times; R stance = R TD -> next R LO
+    st_r = np.mean([next(l for l in lo["R"] if l > t) - t for t in td["R"] if any(l > t for l in lo["R"])])
+    st_l = np.mean([next(l for l in lo["L"] if l > t) - t for t in td["L"] if any(l > t for l in lo["L"])])
+    assert T["stance_time"]["R"] == pytest.approx(st_r, abs=1e-3)
+    assert T["stance_time"]["L"] == pytest.approx(st_l, abs=1e-3)
+    # double support with L leading: L TD -> R LO
+    ds_l = np.mean([next(l for l in lo["R"] if l > t) - t for t in td["L"] if any(l > t for l in lo["R"])])
+    assert T["double_support"]["L"] == pytest.approx(ds_l, abs=1e-3)
+    stride = np.mean(np.diff(td["R"]))
+    assert T["stride_time"] == pytest.approx(stride, abs=1e-3)
+    # step length heel to heel = COP at TD: p_L(TD) - p_R(TD), from the simulator's COP
+    i_l = np.searchsorted(ts, td["L"][1]) + 2
+    i_r = np.searchsorted(ts, td["R"][0]) + 2
+    p_l = feet["L"]["cop_x"][i_l] - truth["mu"] * 0  # COP near its touchdown value
+    p_r = feet["R"]["cop_x"][i_r]
+    assert T["step_length"]["L"] == pytest.approx(p_l - p_r, abs=3e-3)
+    # walking speed = COM displacement over whole strides
+    a, b = np.searchsorted(ts, td["R"][0]), np.searchsorted(ts, td["R"][-1])
+    v_com = (truth["x"][b] - truth["x"][a]) / (ts[b] - ts[a])
+    assert T["speed"] == pytest.approx(v_com, rel=3e-3)
+    assert 2 * T["single_support_pct"]["R"] + 2 * T["double_support_pct"]["R"] == pytest.approx(100, abs=0.5)
+    # GRF curves and power per leg on normalised stance time
+    g = subj["grf"]["R"]
+    assert g["unit"] == "N" and len(g["t"]) == len(g["fy"]) == 101
+    assert g["t"][-1] == pytest.approx(T["stance_time"]["R"])
+    assert max(g["fy"]) == pytest.approx(T["peak_fy"]["R"], rel=0.02)
+    # independent power: truth GRF . truth COM velocity, mean over R stances
+    assert "power" in g and np.isfinite(g["power"]).all()
+
+
+def test_power_curve_matches_truth(rec):
+    ts, feet, truth, table = rec
+    subj = ingest_table(table, truth["mass"], refine_events=True)
+    P = feet["R"]["fx"] * truth["vx"] + feet["R"]["fy"] * truth["vy"]
+    curves = []
+    for a in truth["td"]["R"]:
+        later = [l for l in truth["lo"]["R"] if l > a]
+        if not later or later[0] > ts[-1]:
+            continue
+        b = later[0]
+        curves.append(np.interp(np.linspace(a, b, 101), ts, P))
+    want = np.mean(curves, 0)
+    got = np.asarray(subj["grf"]["R"]["power"])
+    assert np.max(np.abs(got[5:-5] - want[5:-5])) < 0.03 * np.max(np.abs(want))
+
+
+def test_mass_disagreement(rec):
+    ts, feet, truth, table = rec
+    with pytest.raises(ValueError, match=r"synthetic.*fy.*differs"):
+        analyse_table(table, truth["mass"] * 1.15)
+    with pytest.warns(IngestWarning, match=r"synthetic.*differs from the stated"):
+        analyse_table(table, truth["mass"] * 1.03)
+
+
+def test_treadmill_belt_frame(rec):
+    """The same gait on a treadmill: lab COP = foot COP - belt * t; with the belt speed the
+    pipeline recovers the overground numbers."""
+    ts, feet, truth, table = rec
+    belt = 1.1
+    tm = {f: dict(a) for f, a in feet.items()}
+    for f in tm:
+        loaded = tm[f]["fy"] > 0
+        c = tm[f]["cop_x"].copy()
+        c[loaded] = c[loaded] - belt * (ts[loaded] - ts[0]) - 0.4  # treadmill origin elsewhere
+        tm[f]["cop_x"] = c
+    table_tm = build_table(ts, tm, source="synthetic_treadmill", columns={f: {} for f in tm})
+    a = ingest_table(table, truth["mass"], refine_events=True)
+    b = ingest_table(table_tm, truth["mass"], refine_events=True, belt_speed=belt)
+    for key in ("step_length", "cop_displacement", "stance_time"):
+        for leg in ("R", "L"):
+            assert b["targets"][key][leg] == pytest.approx(a["targets"][key][leg], abs=1e-4)
+    assert b["params"]["k"]["R"] == pytest.approx(a["params"]["k"]["R"], rel=1e-3)
+    assert b["params"]["mu"]["L"] == pytest.approx(a["params"]["mu"]["L"], abs=1e-3)
+    # without the belt speed the COP travels backwards
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IngestWarning)
+        c = ingest_table(table_tm, truth["mass"], refine_events=True, com_height="grf")
+    assert c["targets"]["cop_displacement"]["R"] < 0
+
+
+def test_cop_zero_slope_events(rec):
+    """Thesis Fig. 4.4: for a forward-moving COP the zero-slope points are the first and last
+    loaded samples (COP monotonic), i.e. the force events to within a sample or two."""
+    ts, feet, truth, table = rec
+    if truth["mu"] == 0:
+        pytest.skip("fixed pivot: the COP has no slope")
+    a = ingest_table(table, truth["mass"])
+    b = ingest_table(table, truth["mass"], events="cop")
+    assert b["targets"]["stance_time"]["R"] == pytest.approx(a["targets"]["stance_time"]["R"], abs=5e-3)
