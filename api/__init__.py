@@ -17,4 +17,22 @@ def simulate(case: Mapping[str, Any], steps: int = 2) -> dict[str, Any]:
     return simulate_case(case, steps)
 
 
-__all__ = ["__version__", "simulate"]
+def solve(case: Mapping[str, Any], **options: Any) -> dict[str, Any]:
+    """Solve a SPEC section 9 CASE for its periodic gait; the Python twin of ``slipfit solve``.
+
+    Returns the RESULT dict; ``status`` is ``"solved"`` only when the NLP solution was
+    re-simulated and verified.  Options: see :class:`slipfit.ocp.solve.SolveOptions`.
+    """
+    from slipfit.ocp.solve import solve as _solve
+
+    return _solve(case, **options)
+
+
+def fit(subject: Mapping[str, Any], **options: Any) -> dict[str, Any]:
+    """Fit the model to a subject (SPEC section 9 fit contract); the twin of ``slipfit fit``."""
+    from slipfit.fits.fit import fit_dict
+
+    return fit_dict(subject, **options)
+
+
+__all__ = ["__version__", "simulate", "solve", "fit"]

@@ -100,6 +100,58 @@ def _add_simulate(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run_simulate)
 
 
+# -- solve ------------------------------------------------------------------------------------
+
+def _run_solve(args: argparse.Namespace) -> int:
+    from slipfit.ocp.solve import solve
+
+    case = load_json(args.case)
+    opts = {}
+    if args.intervals is not None:
+        opts["n_intervals"] = args.intervals
+    result = solve(case, **opts)
+    if args.out:
+        write_json(args.out, result)
+    if result["status"] == "invalid_input":
+        print(f"slipfit solve: invalid input: {result['message']}", file=sys.stderr)
+        return EXIT_INVALID
+    print(summarise(result))
+    return EXIT_OK if result["status"] == "solved" else EXIT_FAILED
+
+
+def _add_solve(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "solve", help="find the periodic gait of a CASE (multi-phase NLP, IPOPT), verified",
+        description="Solve a CASE (SPEC section 9) for its periodic gait; free quantities are kept "
+                    "closest to their given values. RESULT status: solved | infeasible | "
+                    "not_converged | failed_verification | invalid_input.")
+    p.add_argument("case", metavar="CASE.json", help="CASE file")
+    p.add_argument("--out", metavar="RESULT.json", help="write the RESULT as JSON")
+    p.add_argument("--intervals", type=int, default=None,
+                   help="shooting intervals per phase (default: chosen from the leg stiffness)")
+    p.set_defaults(func=_run_solve)
+
+
+def _add_optional(sub: argparse._SubParsersAction) -> None:
+    """Subcommands of the fits layer (registered by their own modules)."""
+    from slipfit.fits import ingest as _ingest
+
+    _ingest.add_ingest_parser(sub)
+    try:
+        from slipfit.fits import fit as _fit
+    except ImportError:  # pragma: no cover - fitting layer not installed
+        return
+    if hasattr(_fit, "add_fit_parser"):
+        _fit.add_fit_parser(sub)
+    try:
+        from slipfit.fits import cohort as _cohort
+    except ImportError:
+        return
+    for name in ("add_cohort_parser", "add_report_parser"):
+        if hasattr(_cohort, name):
+            getattr(_cohort, name)(sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``slipfit`` parser; add a subcommand with an ``_add_<name>(subparsers)`` function."""
     from slipfit import __version__
@@ -110,6 +162,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"slipfit {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_simulate(sub)
+    _add_solve(sub)
+    _add_optional(sub)
     return parser
 
 

@@ -200,6 +200,24 @@ def analyse_table(table, mass_kg: float, *, belt_speed: float | None = None,
         d = cop[last.foot][heel[id(last)]] - cop[first.foot][heel[id(first)]]
     mean_vx = d / (b - a)
     X, Y, vx, vy = _com.integrate_com(t, fx_tot, fy_tot, m_forces, (a, b), mean_vx)
+    if kind == "strides" and len(wins) >= 2:
+        # periodicity at the touchdowns of the stride foot: the COM relative to that foot's
+        # COP repeats; remove the slow wander of the double integral (piecewise linear)
+        tk = np.array([w[0] for w in wins] + [wins[-1][1]])
+        pk = np.array([cop_at_td(wfoot, tt) for tt in tk])
+        ex = np.interp(tk, t, X) - pk
+        ey = np.interp(tk, t, Y)
+        cxk, cyk = ex - ex.mean(), ey - ey.mean()
+        X = X - np.interp(t, tk, cxk)
+        Y = Y - np.interp(t, tk, cyk)
+        vx = vx - np.interp(t, 0.5 * (tk[1:] + tk[:-1]), np.diff(cxk) / np.diff(tk))
+        vy = vy - np.interp(t, 0.5 * (tk[1:] + tk[:-1]), np.diff(cyk) / np.diff(tk))
+        drift = {"x_m": float(np.ptp(cxk)), "y_m": float(np.ptp(cyk))}
+        if max(drift.values()) > 0.02:
+            warn(f"{src}: the doubly integrated COM wandered by {100 * drift['x_m']:.1f} cm (x) and "
+                 f"{100 * drift['y_m']:.1f} cm (y) between strides; removed", notes)
+    else:
+        drift = None
     valid = [iv for iv in covered if iv[0] - 1e-9 <= a and b <= iv[1] + 1e-9]
     valid = valid[0] if valid else [a, b]
     in_valid = (t >= valid[0] - 1e-12) & (t <= valid[1] + 1e-12)
@@ -327,7 +345,7 @@ def analyse_table(table, mass_kg: float, *, belt_speed: float | None = None,
             "mass_from_forces_kg": m_forces, "mass_diff_pct": diff,
             "mass_windows": {"kind": kind, "foot": wfoot, "windows": [list(w) for w in wins]},
             "com": {"t": t, "x": x, "y": y, "vx": vx, "vy": vy, "window": [a, b], "valid": valid,
-                    "offset_rms_m": rms, "mean_vx": mean_vx, "height_mode": mode,
+                    "offset_rms_m": rms, "mean_vx": mean_vx, "height_mode": mode, "drift_removed": drift,
                     "leg_length_hint_m": l0_hint},
             "covered": covered, "stance_objects": st_all}
 
@@ -469,7 +487,7 @@ def subject_from_analyses(analyses: list[dict], mass_kg: float, *, subject_id: s
             "leg_length": {"value_m": l0, "source": l0_src, "eq41_mean_m": l0_data,
                            "eq41_sd_m": l0_data_sd, "eq41_per_leg_m": l0_leg,
                            "from_height_m": l0_height},
-            "com": [{k: an["com"][k] for k in ("window", "valid", "offset_rms_m", "mean_vx",
+            "com": [{k: an["com"][k] for k in ("window", "valid", "offset_rms_m", "mean_vx", "drift_removed",
                                                "height_mode", "leg_length_hint_m")}
                     for an in analyses],
             "spreads": spreads, "counts": counts, "r2": r2, "regressions": reg,

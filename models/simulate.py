@@ -35,6 +35,8 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
+from . import _integrate
+from ._integrate import EventSpec, PhaseIntegrator, SimulationFailure
 from .case import ApexState, parse_case
 from .dynamics import PhaseModel, phase_model, stance_constants, tan_progress, vbla_angle
 from .params import ModelConfig, Params
@@ -43,10 +45,10 @@ from .units import Scale
 NEWTON_TOL = 1e-13
 """Absolute tolerance on each algebraic residual |g| (rad for tan, length for omega2)."""
 NEWTON_MAXIT = 40
-
-
-class SimulationFailure(Exception):
-    """Raised inside a phase when the gait cannot continue (Newton failure, omega2 singularity)."""
+METHODS = ("rk", "dop853")
+"""Integrators of :func:`simulate`: ``rk`` (default; chunked DOP853-tableau steps inside CasADi,
+:mod:`slipfit.models._integrate`) and ``dop853`` (scipy's adaptive DOP853 with Python events)."""
+METHOD_NAMES = {"rk": "RK8 (DOP853 tableau, chunked CasADi steps)", "dop853": "DOP853"}
 
 
 @dataclass(frozen=True)
@@ -241,9 +243,12 @@ class Phase:
     theta_td: dict[str, float]
     _sol: Any = field(default=None, repr=False)
     _ev: Any = field(default=None, repr=False)
+    _dense: Any = field(default=None, repr=False)
 
     def at(self, t: float) -> dict[str, Any]:
         """Everything of :meth:`PhaseEvaluator.aux` plus the state ``xd`` at time ``t`` (dense output)."""
+        if self._dense is not None:
+            return self._dense(float(t))
         xd = self._sol.sol(float(t))
         return self._ev.aux(xd) | {"xd": xd}
 
@@ -286,7 +291,9 @@ class Gait:
     wall_s : float
         Wall time of the simulation in s.
     n_rhs : int
-        Right-hand-side evaluations.
+        Right-hand-side evaluations (for ``rk``: 13 per Runge-Kutta step, inside CasADi).
+    method : str
+        Integrator (:data:`METHODS`).
     """
 
     config: ModelConfig
@@ -300,6 +307,7 @@ class Gait:
     steps: int
     wall_s: float = 0.0
     n_rhs: int = 0
+    method: str = "rk"
 
     # -- outputs -------------------------------------------------------------------------------
     def _require(self, steps: int = 2) -> None:
@@ -430,7 +438,7 @@ class Gait:
             "outputs": None,
             "periodicity_residual": self.periodicity_residual(),
             "apexes": [_apex_dict(a) for a in self.apexes],
-            "solver": {"iterations": None, "wall_s": self.wall_s, "method": "DOP853",
+            "solver": {"iterations": None, "wall_s": self.wall_s, "method": METHOD_NAMES.get(self.method, self.method),
                        "rhs_evaluations": self.n_rhs},
         }
         if self.ok and len(self.apexes) >= 3:
@@ -463,6 +471,20 @@ class _Fell(Exception):
     pass
 
 
+class _RKDense:
+    """Dense output of an ``rk`` phase: one Runge-Kutta step from the last step start <= t."""
+
+    def __init__(self, integ: PhaseIntegrator, T: np.ndarray, X: np.ndarray, Z: np.ndarray):
+        self.integ, self.T, self.X, self.Z = integ, T, X, Z
+
+    def __call__(self, t: float) -> dict[str, Any]:
+        T = self.T
+        k = int(np.clip(np.searchsorted(T, t, "right") - 1, 0, T.size - 1))
+        d = self.integ.unpack(self.integ.dense(self.X[:, k], self.Z[:, k], t - T[k]))
+        return {n: d[n].copy() for n in ("length", "cop", "cop_speed", "grf", "energy", "alg",
+                                         "za", "xd")}
+
+
 def _event(fun, terminal: bool, direction: float):
     fun.terminal = terminal
     fun.direction = direction
@@ -489,8 +511,12 @@ class _Simulator:
     """One run of :func:`simulate` (see there)."""
 
     def __init__(self, config: ModelConfig, params: Params, rtol: float, atol: float,
-                 max_time: float) -> None:
+                 max_time: float, method: str = "rk") -> None:
         self.cfg, self.par = config, params
+        self.method = method
+        self._integs: list[PhaseIntegrator] = []
+        k_max = max(params.get("k", leg) + abs(params.get("k_nl", leg)) for leg in config.legs)
+        self._h = min(_integrate.H_MAX, 0.1 / math.sqrt(max(k_max, 1.0)))
         self.law = config.cop
         self.rtol, self.atol, self.max_time = rtol, atol, max_time
         self.omega1 = self.law == "omega1"
@@ -531,8 +557,64 @@ class _Simulator:
             raise _Fell(f"integrator failure ({sol.message}) {ev.where}")
         return sol
 
+    def _run_rk(self, kind: str, ev: PhaseEvaluator, xd0: np.ndarray, t0: float, sw: str | None,
+                search_apex: bool) -> _integrate.PhaseResult:
+        """One phase with the chunked integrator; events in the order of the dop853 path."""
+        if kind == "SS":
+            if self.cfg.touchdown == "angle":
+                mode, q = "angle", math.cos(self.par.get("td_angle", sw))
+            else:
+                mode = "vbla" if self.cfg.vbla_normalised else "vbla_raw"
+                q = self.par.get("rho", sw)
+            evs = [EventSpec(0, True, -1), EventSpec(1, True, 1), EventSpec(2, True, -1)]
+            if search_apex:
+                evs.append(EventSpec(3, False, -1))
+            n = 1
+        else:
+            mode, q, n = "angle", 0.0, 2
+            evs = [EventSpec(1, True, 1), EventSpec(2, True, 1), EventSpec(3, True, -1)]
+        integ = PhaseIntegrator(self.law, n, mode, ev.c, q, self.rtol, self.atol, NEWTON_TOL,
+                                self.law == "omega2", ev.where)
+        self._integs.append(integ)
+        sol = integ.run(xd0, ev.za, t0, t0 + self.max_time, self._h, evs)
+        self._h = sol.h_next
+        sol.integ = integ
+        return sol
+
+    @staticmethod
+    def _hint(ev: PhaseEvaluator, sol, i: int, j: int) -> None:
+        """Warm-start the evaluator's algebraic COPs with the integrator's value at an event."""
+        if isinstance(sol, _integrate.PhaseResult) and ev.na:
+            ev.za = np.array(sol.z_events[i][j], dtype=float)
+
+    def _record_rk(self, kind: str, stances: list[_Stance], step: int,
+                   sol: _integrate.PhaseResult, ev: PhaseEvaluator) -> Phase:
+        integ = sol.integ
+        T, X, Z = sol.t, sol.y, sol.z
+        t = np.union1d(T, np.linspace(T[0], T[-1], N_UNIFORM))
+        k = np.clip(np.searchsorted(T, t, "right") - 1, 0, T.size - 1)
+        out = integ.dense_many(X[:, k], Z[:, k], t - T[k])
+        lay = integ.lay
+        if self.alg:
+            res = out[lay["res"]]
+            if not np.all(res < NEWTON_TOL):
+                raise SimulationFailure(f"Newton failed on the algebraic COP law {ev.where} "
+                                        f"(|g| = {np.nanmax(res):.3g} on the recorded trajectory)")
+        rows = lambda name: out[lay[name]]
+        per = lambda m: {s.leg: m[i].copy() for i, s in enumerate(stances)}
+        grf = rows("grf")
+        ph = Phase(kind, tuple(s.leg for s in stances), step, t, rows("xd")[:4].copy(),
+                   per(rows("cop")), per(rows("cop_speed")), per(grf[0::2]), per(grf[1::2]),
+                   per(rows("length")), per(rows("alg")) if self.alg else {},
+                   rows("energy")[0].copy(), {s.leg: s.p_td for s in stances},
+                   {s.leg: s.theta_td for s in stances}, None, ev, _RKDense(integ, T, X, Z))
+        self.phases.append(ph)
+        return ph
+
     def _record_phase(self, kind: str, stances: list[_Stance], step: int, sol, ev: PhaseEvaluator,
                       za0) -> Phase:
+        if isinstance(sol, _integrate.PhaseResult):
+            return self._record_rk(kind, stances, step, sol, ev)
         t0, t1 = sol.t[0], sol.t[-1]
         t = np.union1d(sol.t, np.linspace(t0, t1, N_UNIFORM))
         xs = sol.sol(t)
@@ -610,20 +692,24 @@ class _Simulator:
             sw = self.cfg.other(st.leg)
             where = f"in single support of leg {st.leg} (step {step})"
             ev = self._evaluator([st], za, where)
-            td_fun = self._td_event(sw)
-            evs = [_event(td_fun, True, -1),
-                   _event(lambda t, z: ev.length(z)[0] - 1.0, True, 1),
-                   _event(lambda t, z: z[1], True, -1)]
-            if search_apex:
-                evs.append(_event(lambda t, z: z[3], False, -1))
             za_start = za.copy()
             y_start = float(xd[1])
-            sol = self._run(ev, xd, t, evs)
+            if self.method == "rk":
+                sol = self._run_rk("SS", ev, xd, t, sw, search_apex)
+            else:
+                td_fun = self._td_event(sw)
+                evs = [_event(td_fun, True, -1),
+                       _event(lambda t, z: ev.length(z)[0] - 1.0, True, 1),
+                       _event(lambda t, z: z[1], True, -1)]
+                if search_apex:
+                    evs.append(_event(lambda t, z: z[3], False, -1))
+                sol = self._run(ev, xd, t, evs)
             if sol.t_events[0].size and sol.y_events[0][0][3] >= 0:
                 raise _Fell(f"touchdown condition of leg {sw} met with vy = "
                             f"{sol.y_events[0][0][3]:.3g} >= 0 {where}")
             maxima = list(zip(sol.t_events[3], sol.y_events[3])) if search_apex else []
-            apex_here = max(maxima, key=lambda m: m[1][1]) if maxima else None
+            i_apex = max(range(len(maxima)), key=lambda m: maxima[m][1][1]) if maxima else None
+            apex_here = maxima[i_apex] if maxima else None
             if not sol.t_events[0].size:
                 stp = step + (1 if apex_here is not None else 0)
                 if sol.t_events[1].size:
@@ -643,6 +729,7 @@ class _Simulator:
             if apex_here is not None:
                 ta, za_ = apex_here
                 za_ = np.ascontiguousarray(za_)
+                self._hint(ev, sol, 3, i_apex)
                 self._log(st.leg, "APEX", ta, ev.aux(za_)["cop"][0], za_, step)
                 self.apexes.append(self._apex_state(st, ev, za_))
                 if step == steps:
@@ -652,6 +739,7 @@ class _Simulator:
             # ---------------- touchdown of sw ----------------
             t = float(sol.t_events[0][0])
             z = np.array(sol.y_events[0][0], dtype=float)
+            self._hint(ev, sol, 0, 0)
             za_td = ev.za_at(z)
             th = self._td_angle(sw, z)
             new = self._stance(sw, float(z[0]) + math.sin(th), th)
@@ -662,11 +750,14 @@ class _Simulator:
             # ---------------- double support (st trailing, new leading) ----------------
             where = f"in double support {st.leg}->{sw} (step {step})"
             ev = self._evaluator([st, new], za, where)
-            evs = [_event(lambda t, z: ev.length(z)[0] - 1.0, True, 1),
-                   _event(lambda t, z: ev.length(z)[1] - 1.0, True, 1),
-                   _event(lambda t, z: z[1], True, -1)]
             za_start = za.copy()
-            sol = self._run(ev, xd, t, evs)
+            if self.method == "rk":
+                sol = self._run_rk("DS", ev, xd, t, None, False)
+            else:
+                evs = [_event(lambda t, z: ev.length(z)[0] - 1.0, True, 1),
+                       _event(lambda t, z: ev.length(z)[1] - 1.0, True, 1),
+                       _event(lambda t, z: z[1], True, -1)]
+                sol = self._run(ev, xd, t, evs)
             if sol.t_events[1].size and not sol.t_events[0].size:
                 raise _Fell(f"leading leg {sw} lifted off in double support before the trailing leg "
                             f"{st.leg} (step {step}, t = {sol.t_events[1][0]:.6g})")
@@ -678,6 +769,7 @@ class _Simulator:
             self._record_phase("DS", [st, new], step, sol, ev, za_start)
             t = float(sol.t_events[0][0])
             z = np.array(sol.y_events[0][0], dtype=float)
+            self._hint(ev, sol, 0, 0)
             a = ev.aux(z)
             self._log(st.leg, "LO", t, a["cop"][0], z, step)
             xd = np.concatenate([z[:4], z[6:8]]) if self.omega1 else z
@@ -701,7 +793,8 @@ class _Simulator:
 
 
 def simulate(config: ModelConfig, params: Params, apex: ApexState, steps: int = 2, *,
-             rtol: float = 1e-11, atol: float = 1e-12, max_time: float = 50.0) -> Gait:
+             rtol: float = 1e-11, atol: float = 1e-12, max_time: float = 50.0,
+             method: str = "rk") -> Gait:
     """Simulate ``steps`` steps of the gait from an apex (SPEC section 3).
 
     Parameters
@@ -718,9 +811,15 @@ def simulate(config: ModelConfig, params: Params, apex: ApexState, steps: int = 
     steps : int
         Number of steps (apex on i -> apex on j), >= 1.
     rtol, atol : float
-        DOP853 tolerances; event times are located on the dense output to ~1e-12.
+        Tolerances of the DOP853 error norm (both methods): every accepted step has
+        err <= 1.  ``dop853``: event times are located on scipy's dense output to ~1e-12.
+        ``rk``: event roots are refined on exact Runge-Kutta steps to ~1e-15.
     max_time : float
         Longest phase (non-dimensional time) before the gait is declared fallen.
+    method : {"rk", "dop853"}
+        ``rk`` (default): chunks of fixed-size DOP853-tableau steps, each chunk one CasADi call
+        (:mod:`slipfit.models._integrate`), 10-30x faster.  ``dop853``: scipy ``solve_ivp``
+        with Python event functions (the reference; an independent cross-check).
 
     Returns
     -------
@@ -738,7 +837,9 @@ def simulate(config: ModelConfig, params: Params, apex: ApexState, steps: int = 
         raise ValueError(f"max_time = {max_time!r} must be positive")
     if tuple(params.legs) != tuple(config.legs):
         raise ValueError(f"params legs {params.legs} differ from model legs {config.legs}")
-    sim = _Simulator(config, params, rtol, atol, max_time)
+    if method not in METHODS:
+        raise ValueError(f"method = {method!r} is not one of {METHODS}")
+    sim = _Simulator(config, params, rtol, atol, max_time, method)
     t0 = time.perf_counter()
     status, ok, msg = "ok", True, ""
     try:
@@ -746,8 +847,9 @@ def simulate(config: ModelConfig, params: Params, apex: ApexState, steps: int = 
         msg = f"simulated {steps} step(s)"
     except (_Fell, SimulationFailure) as exc:
         status, ok, msg = f"fell: {exc}", False, f"the gait fell: {exc}"
+    n_rhs = sim.n_rhs + sum(i.n_rhs for i in sim._integs)
     return Gait(config, params, status, ok, msg, sim.events, sim.apexes, sim.phases, steps,
-                time.perf_counter() - t0, sim.n_rhs)
+                time.perf_counter() - t0, n_rhs, method)
 
 
 def simulate_case(case: Mapping[str, Any], steps: int = 2) -> dict[str, Any]:

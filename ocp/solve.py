@@ -230,8 +230,31 @@ class GaitProblem:
 
     def solve(self, params: Params | None = None, gait_value: float | None = None, *,
               warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
-              guess_gait: Gait | None = None) -> GaitResult:
-        """Solve for ``params`` (default: the case's) and ``gait_value``; warm start from ``warm``."""
+              guess_gait: Gait | None = None, warm_duals: bool = True,
+              homotopy: bool = True) -> GaitResult:
+        """Solve for ``params`` (default: the case's) and ``gait_value``.
+
+        ``warm``: start from that result (primal and, with ``warm_duals``, dual values and IPOPT's
+        warm-start options).  Without ``warm``, the guess is a forward simulation; if the solve
+        then fails, ``homotopy`` continues from an easier gait of the same laws (see
+        :func:`slipfit.ocp.continuation.homotopy_start`).
+        """
+        res = self._solve(params, gait_value, warm=warm, hook_values=hook_values,
+                          guess_gait=guess_gait, warm_duals=warm_duals)
+        if res.solved or warm is not None or not homotopy:
+            return res
+        from .continuation import homotopy_solve
+        alt = homotopy_solve(self, params or self.case.params,
+                             self.case.gait_value if gait_value is None else gait_value, hook_values)
+        if alt is not None and alt.solved:
+            alt.notes.append(f"direct solve: {res.status} ({res.message}); solved by homotopy")
+            alt.wall_s += res.wall_s
+            return alt
+        return res
+
+    def _solve(self, params: Params | None = None, gait_value: float | None = None, *,
+               warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
+               guess_gait: Gait | None = None, warm_duals: bool = True) -> GaitResult:
         c = self.case
         params = params or c.params
         gv = c.gait_value if gait_value is None else gait_value
@@ -242,6 +265,8 @@ class GaitProblem:
         if warm is not None and warm.x is not None and warm.nlp is not None:
             nlp, mesh = warm.nlp, warm.mesh
             x0, lam_x0, lam_g0 = warm.x, warm.lam_x, warm.lam_g
+            if not warm_duals:
+                lam_x0 = lam_g0 = None
             gait0 = warm.gait
         else:
             gait0 = guess_gait
@@ -286,21 +311,19 @@ class GaitProblem:
             apex = ApexState(ap["leg"], ap["dx"], ap["y"], ap["vx"], ap["cop_progress"],
                              ap["cop_speed"], ap["theta_td"])
             gait = simulate(c.config, sparams, apex, 2)
-            if not gait.ok:
-                return GaitResult("failed_verification",
-                                  f"the re-simulation from the NLP's apex fell: {gait.status}",
-                                  apex=apex, gait=gait, wall_s=time.perf_counter() - t_start, **common)
-            ev_err = _event_error(values["events"], gait)
-            per = gait.periodicity_residual()
-            if ev_err <= opts.event_tol and per is not None and per <= opts.periodic_tol:
+            ev_err = _event_error(values["events"], gait) if gait.ok else math.inf
+            per = gait.periodicity_residual() if gait.ok else None
+            if gait.ok and ev_err <= opts.event_tol and per is not None and per <= opts.periodic_tol:
                 return GaitResult("solved", f"solved and verified (IPOPT {status_ipopt}, {iterations} "
                                   f"iterations; re-simulation: periodic to {per:.1e}, events to {ev_err:.1e})",
                                   apex=apex, gait=gait, event_error=ev_err, periodicity_residual=per,
                                   wall_s=time.perf_counter() - t_start, **common)
             failed = []
-            if not ev_err <= opts.event_tol:
+            if not gait.ok:
+                failed.append(f"the re-simulation from the NLP's apex fell: {gait.status}")
+            elif not ev_err <= opts.event_tol:
                 failed.append(f"events differ from the NLP's by {ev_err:.2e} > {opts.event_tol:g}")
-            if per is None or per > opts.periodic_tol:
+            if gait.ok and (per is None or per > opts.periodic_tol):
                 failed.append(f"re-simulation not periodic: residual {per:.2e} > {opts.periodic_tol:g}")
             last = GaitResult("failed_verification", "; ".join(failed), apex=apex, gait=gait,
                               event_error=ev_err, periodicity_residual=per,
@@ -311,7 +334,8 @@ class GaitProblem:
             mesh = [min(2 * n, opts.max_intervals) for n in mesh]
             notes.append(f"mesh refined to {mesh} ({failed[0]})")
             nlp = build_nlp(c, self.free, self.gait_free, mesh, opts, self.hook, self.hook_key)
-            gait0 = gait
+            if gait.ok:
+                gait0 = gait  # the re-simulated gait is the better guess
             x0 = lam_x0 = lam_g0 = None
         return last  # pragma: no cover
 

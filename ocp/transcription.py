@@ -381,17 +381,33 @@ class GaitNLP:
                 B.constrain(f"COP law, {label}", ca.vertcat(*alg_res))
             # path constraints at interior mesh nodes only
             path_l, path_y, path_sing = [], [], []
-            for k in range(1, N):
-                ls = pm.length(Xn[k], Zn[k], c)
+            # (interior mesh nodes and collocation points; never the TD/LO nodes, where l = 1 is
+            # an equality and a duplicate inequality breaks constraint qualification)
+            for k in range(1, len(nd_x) - 1):
+                ls = pm.length(nd_x[k], nd_z[k], c)
                 path_l.append(ls)
-                path_y.append(Xn[k][1])
+                path_y.append(nd_x[k][1])
                 if cfg.cop == "omega2":
                     for j, s in enumerate(ph.stances):
-                        l = ls[j]
-                        path_sing.append(1 + leg_par[plan.stances[s].leg]["mu"] * Xn[k][1] / l**2)
+                        path_sing.append(1 + leg_par[plan.stances[s].leg]["mu"] * nd_x[k][1] / ls[j]**2)
             if path_l:
                 B.constrain(f"springs never pull (l <= 1), {label}", ca.vertcat(*path_l), -ca.inf, 1.0)
                 B.constrain(f"COM above ground, {label}", ca.vertcat(*path_y), 0.05, ca.inf)
+            if cfg.cop == "tan":
+                # the COP stays on the main branch of the tan law, between its poles at
+                # s - d/2 = +-n_gamma d/4 (other branches solve the residual too)
+                br = []
+                for k in range(len(nd_x)):
+                    for j, s in enumerate(ph.stances):
+                        lp = leg_par[plan.stances[s].leg]
+                        half = lp["n_gamma"] * lp["d"] / 4
+                        br.append((pm.cop(nd_x[k], nd_z[k], c)[j] - p_td[s] - lp["d"] / 2) / half)
+                B.constrain(f"tan COP on its main branch, {label}", ca.vertcat(*br), -0.999, 0.999)
+            if ph.kind == "SS":
+                # the apex is the HIGHEST point of single support (SPEC sec. 3: stiff legs bounce)
+                y_ref = xd_start[1] if ph.end_event == "TD" else Xn[-1][1]
+                B.constrain(f"apex is the highest point, {label}",
+                            ca.vertcat(*[y_ref - nd_x[k][1] for k in range(1, len(nd_x) - 1)]), 0.0, ca.inf)
             if path_sing:
                 B.constrain(f"omega2 DAE regular (1 + mu y/l^2 > 0), {label}", ca.vertcat(*path_sing), 0.05, ca.inf)
             nd_cop = [pm.cop(x, z, c) for x, z in zip(nd_x, nd_z)]
@@ -414,6 +430,17 @@ class GaitNLP:
                 if s not in p_td:
                     p_td[s] = B.var(f"p_td:{s}")
                 B.constrain(ev_label + " (heel position)", p_td[s] - (x_e + ca.sin(theta_td[s])))
+                # the new leg must compress from touchdown on (else its spring would pull at once)
+                pm_ds = phase_model(cfg.cop, 2)
+                xd_ds = xe[:4]
+                if omega1:
+                    xd_ds = ca.vertcat(xd_ds, xe[4:6], 0, leg_par[ev.leg]["u_td"])
+                za_ds = ca.vertcat(ze, p_td[s]) if pm.na else ca.SX(0, 1)
+                c_ds = ca.vertcat(c, ca.vertcat(*consts(s)))
+                sp_new = pm_ds.cop_speed(xd_ds, za_ds, c_ds)[1]
+                dx_new = x_e - p_td[s]
+                B.constrain(ev_label + " (new leg compressing)", dx_new * (vx_e - sp_new) + y_e * vy_e,
+                            -ca.inf, 0.0)
             elif ph.end_event == "LO":
                 j = ph.stances.index(ph.event_stance)
                 cop_e = pm.cop(xe, ze, c)[j]

@@ -183,3 +183,15 @@ def test_cop_zero_slope_events(rec):
     a = ingest_table(table, truth["mass"])
     b = ingest_table(table, truth["mass"], events="cop")
     assert b["targets"]["stance_time"]["R"] == pytest.approx(a["targets"]["stance_time"]["R"], abs=5e-3)
+
+
+@pytest.mark.filterwarnings("ignore:.*non-finite values while unloaded")
+def test_foot_never_loaded_raises(rec):
+    ts, feet, truth, table = rec
+    bad = {f: dict(a) for f, a in feet.items()}
+    bad["L"]["fy"] = np.zeros_like(ts)
+    bad["L"]["cop_x"] = np.full_like(ts, np.nan)
+    with pytest.warns(IngestWarning, match=r"synthetic_bad.*foot L.*'Fy_L'.*never loaded"):
+        tab = build_table(ts, bad, source="synthetic_bad", columns={"L": {"fy": "Fy_L"}, "R": {}})
+    with pytest.raises(ValueError, match=r"synthetic_bad.*foot L \(column 'Fy_L'\)"):
+        ingest_table(tab, truth["mass"])

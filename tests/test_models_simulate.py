@@ -297,3 +297,105 @@ def test_vbla_simulation_touches_down_at_formula_angle(normalised):
         assert e["y"] == pytest.approx(math.cos(want), abs=1e-10)
         assert e["vy"] < 0
         assert e["p"] - e["x"] == pytest.approx(math.sin(want), abs=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# 6. the fast integrator (method="rk") against scipy's DOP853 (method="dop853")
+# ---------------------------------------------------------------------------------------------
+CROSS_GAITS = {
+    "fixed": (ModelConfig(), {"k": GEYER_K, "td_angle": GEYER_TH},
+              ApexState("R", 0.0, 0.970835, vx_from_energy(GEYER_E, 0.970835, GEYER_K))),
+    "tan": (ModelConfig(cop="tan"), {"k": 25.5, "td_angle": GEYER_TH, "d": 0.15, "n_gamma": 4.0},
+            ApexState("R", 0.0, 0.975235, 0.30)),
+    "omega1": (ModelConfig(cop="omega1"), {"k": GEYER_K, "td_angle": GEYER_TH, "u_td": 0.05},
+               ApexState("R", 0.0, 0.9708, 0.35, 0.02, 0.05)),
+    "omega2": (ModelConfig(cop="omega2"), {"k": GEYER_K, "td_angle": GEYER_TH, "mu": 0.1},
+               ApexState("R", 0.0, 0.9708, 0.35)),
+    "vbla": (ModelConfig(touchdown="vbla"), {"k": GEYER_K, "rho": 0.3},
+             ApexState("R", 0.0, 0.9708, 0.35)),
+    "stiff": (ModelConfig(), {"k": 500.0, "td_angle": math.radians(5.0)},
+              ApexState("R", 0.0, 0.99833, 0.2)),
+}
+
+
+@pytest.mark.parametrize("name", list(CROSS_GAITS))
+def test_rk_and_dop853_agree(name):
+    cfg, p, apex = CROSS_GAITS[name]
+    par = Params.from_dict(p, cfg.legs, True)
+    fast = simulate(cfg, par, apex, 2, method="rk")
+    ref = simulate(cfg, par, apex, 2, method="dop853")
+    assert fast.ok and ref.ok, (fast.status, ref.status)
+    assert fast.method == "rk" and ref.method == "dop853"
+    assert [(e["kind"], e["leg"]) for e in fast.events] == [(e["kind"], e["leg"]) for e in ref.events]
+    for a, b in zip(fast.events, ref.events):
+        for key in ("t", "p", "x", "y", "vx", "vy"):
+            assert a[key] == pytest.approx(b[key], abs=1e-9), (name, a["kind"], key)
+    assert len(fast.apexes) == len(ref.apexes) == 3
+    for a, b in zip(fast.apexes, ref.apexes):
+        for key in ("dx", "y", "vx", "cop_progress", "cop_speed"):
+            assert getattr(a, key) == pytest.approx(getattr(b, key), abs=1e-9), (name, key)
+    assert fast.periodicity_residual() == pytest.approx(ref.periodicity_residual(), abs=1e-9)
+    # the recorded trajectories agree too (dense output of each integrator)
+    for pf, pr in zip(fast.phases, ref.phases):
+        assert (pf.kind, pf.legs) == (pr.kind, pr.legs)
+        for t in np.linspace(pf.t[0], pf.t[-1], 7):
+            af, ar = pf.at(t), pr.at(t)
+            assert np.max(np.abs(af["xd"] - ar["xd"])) < 1e-8
+            assert np.max(np.abs(af["grf"] - ar["grf"])) < 1e-7
+    of, orf = fast.outputs(), ref.outputs()
+    for key in ("stride_time", "stride_length", "speed", "energy"):
+        assert of[key] == pytest.approx(orf[key], abs=1e-9)
+
+
+def test_rk_dense_output_matches_samples_and_steps(tan_gait):
+    _, _, _, gait = tan_gait
+    assert gait.method == "rk"
+    for ph in gait.phases:
+        idx = np.linspace(0, ph.t.size - 1, 9).astype(int)
+        for k in idx:
+            a = ph.at(ph.t[k])
+            assert np.max(np.abs(a["xd"][:4] - ph.com[:, k])) < 1e-13
+            for j, leg in enumerate(ph.legs):
+                assert a["cop"][j] == pytest.approx(ph.cop[leg][k], abs=1e-13)
+                assert a["grf"][2 * j + 1] == pytest.approx(ph.fy[leg][k], abs=1e-11)
+                assert abs(a["alg"][j]) < 1e-12
+    # a phase is continuous in time: the dense output is smooth inside a phase
+    ph = gait.phases[1]
+    t = np.linspace(ph.t[0], ph.t[-1], 400)
+    y = np.array([ph.at(s)["xd"][1] for s in t])
+    assert np.max(np.abs(np.diff(y, 2))) < 1e-4
+
+
+def test_rk_events_are_exact_roots():
+    cfg, p, apex = CROSS_GAITS["tan"]
+    par = Params.from_dict(p, cfg.legs, True)
+    gait = simulate(cfg, par, apex, 2)
+    for e in gait.events:
+        if e["kind"] == "TD":
+            assert e["y"] == pytest.approx(math.cos(par.get("td_angle", e["leg"])), abs=1e-14)
+        elif e["kind"] == "LO":
+            assert math.hypot(e["x"] - e["p"], e["y"]) == pytest.approx(1.0, abs=1e-14)
+        else:
+            assert abs(e["vy"]) < 1e-14
+
+
+@pytest.mark.parametrize("apex,par,kw,needle", [
+    (("R", 0.0, 0.95, 0.0), {}, {"max_time": 5.0}, "no touchdown of leg L in step 1"),
+    (("R", 0.0, 0.99, 1.5), {}, {}, "flight phase: stance leg R lifted off in single support"),
+    (("R", 0.0, 0.9, 0.0), {"k": 1.01}, {}, "y reached 0 in single support of leg R"),
+    (("R", 0.0, 0.970835, 0.3502389), {}, {"max_time": 0.5}, "no lift-off of leg R in step 1"),
+    (("R", 0.1, 0.95, 0.02), {"td_angle": 0.4}, {}, "leading leg R lifted off in double support"),
+])
+@pytest.mark.parametrize("method", ["rk", "dop853"])
+def test_both_methods_name_the_same_failed_event(apex, par, kw, needle, method):
+    cfg = ModelConfig()
+    p = Params.from_dict({"k": GEYER_K, "td_angle": GEYER_TH} | par, cfg.legs, True)
+    gait = simulate(cfg, p, ApexState(*apex), 2, method=method, **kw)
+    assert not gait.ok and needle in gait.status, gait.status
+
+
+def test_unknown_method_is_invalid():
+    cfg = ModelConfig()
+    par = Params.from_dict({"k": GEYER_K, "td_angle": GEYER_TH}, cfg.legs, True)
+    with pytest.raises(ValueError, match="method"):
+        simulate(cfg, par, ApexState("R", 0.0, 0.9708, 0.35), 2, method="euler")

@@ -1,0 +1,224 @@
+"""Seeded multistart of a fit: quasi-random starts, each solved, verified and refined.
+
+Starts: start 0 is the given start values; the others are a scrambled Sobol (or Halton) sequence
+seeded with ``seed`` over the free parameters' bounds (k~ and other positive scale parameters
+log-uniform).  Same seed, same starts, same answer.
+
+Each start is solved with the fit objective.  The first start that has no solved neighbour takes
+its initial trajectory from the ocp layer's guess scan (a forward simulation that walks); later
+starts reuse the best solved trajectory with their own parameter values (a cold IPOPT start from
+it).  A start that fails that way falls back to the guess scan from its own parameters; if that
+also fails it is recorded as failed with the reason.
+
+The NLP keeps free parameters close to their given values by a regularisation term; a solved
+start is therefore refined by proximal re-solves (the given values moved to the last solution,
+warm-started), which removes that bias geometrically.
+"""
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field, replace
+from typing import Any, Sequence
+
+import numpy as np
+from scipy.stats import qmc
+
+from slipfit.models.params import PARAM_SPECS, Params
+
+LOG_UNIFORM = ("k",)
+
+
+@dataclass
+class FreeVar:
+    """One free quantity of a fit: a model parameter (name, leg) or the apex speed."""
+
+    label: str                  # "k.MP", "td_angle" (symmetric), "apex_speed"
+    name: str
+    leg: str | None
+    lower: float
+    upper: float
+    log: bool
+    start: float
+
+
+@dataclass
+class StartRecord:
+    """Outcome of one start."""
+
+    index: int
+    start: dict[str, float]
+    status: str
+    objective: float | None = None
+    values: dict[str, float] | None = None
+    reason: str = ""
+    wall_s: float = 0.0
+    iterations: int = 0
+    fallback: bool = False
+    proximal_steps: int = 0
+    result: Any = field(default=None, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "start": dict(self.start), "status": self.status,
+                "objective": self.objective, "values": self.values, "reason": self.reason,
+                "wall_s": self.wall_s, "iterations": self.iterations, "fallback": self.fallback,
+                "proximal_steps": self.proximal_steps}
+
+
+def sample_starts(free: Sequence[FreeVar], n: int, seed: int = 0, method: str = "sobol") -> np.ndarray:
+    """(n, d) start values: row 0 the given starts, rows 1.. quasi-random within the bounds."""
+    d = len(free)
+    rows = [np.array([f.start for f in free], float)]
+    if n > 1 and d:
+        if method == "sobol":
+            eng = qmc.Sobol(d, scramble=True, seed=seed)
+        elif method == "halton":
+            eng = qmc.Halton(d, scramble=True, seed=seed)
+        else:
+            raise ValueError(f"start_method = {method!r}; choose 'sobol' or 'halton'")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            u = eng.random(n - 1)
+        for r in u:
+            row = []
+            for f, ui in zip(free, r):
+                if f.log and f.lower > 0:
+                    row.append(math.exp(math.log(f.lower) + ui * (math.log(f.upper) - math.log(f.lower))))
+                else:
+                    row.append(f.lower + ui * (f.upper - f.lower))
+            rows.append(np.array(row))
+    elif n > 1:
+        rows += [rows[0].copy() for _ in range(n - 1)]
+    return np.array(rows[:n])
+
+
+def _params_with(base: Params, free: Sequence[FreeVar], values: Sequence[float], symmetric: bool) -> tuple[Params, float | None]:
+    upd: dict[str, dict[str, float]] = {}
+    va = None
+    for f, v in zip(free, values):
+        if f.name == "apex_speed":
+            va = float(v)
+            continue
+        legs = base.legs if (symmetric or f.leg is None) else (f.leg,)
+        for leg in legs:
+            upd.setdefault(f.name, {})[leg] = float(v)
+    return base.replace(upd), va
+
+
+def _values_of(result, free: Sequence[FreeVar]) -> dict[str, float]:
+    out = {}
+    for f in free:
+        if f.name == "apex_speed":
+            out[f.label] = float(result.apex.vx)
+        else:
+            out[f.label] = float(result.params.get(f.name, f.leg or result.params.legs[0]))
+    return out
+
+
+def _seed_from(base, nlp_free: Sequence[tuple[str, str]], free: Sequence[FreeVar], values) -> Any:
+    """A copy of solved ``base`` whose x has the start's parameter values (cold IPOPT start)."""
+    nlp = base.nlp
+    x = np.array(base.x, float).copy()
+    for f, v in zip(free, values):
+        if f.name == "apex_speed":
+            if nlp.has_block("apex:vx"):
+                x[nlp.block("apex:vx")] = v
+            continue
+        for (name, leg) in nlp_free:
+            if name == f.name and (f.leg is None or leg == f.leg):
+                x[nlp.block(f"param:{name}.{leg}")] = v
+    x = np.clip(x, nlp.lbx, nlp.ubx)
+    return replace(base, x=x, lam_x=None, lam_g=None)
+
+
+def _rel_change(a: dict[str, float], b: dict[str, float]) -> float:
+    return max((abs(a[k] - b[k]) / max(abs(b[k]), 1e-3) for k in a), default=0.0)
+
+
+def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params: Params, *,
+                base=None, fallback: bool = True, proximal: int = 6, proximal_tol: float = 1e-7,
+                index: int = 0, gait_default: float | None = None) -> StartRecord:
+    """Solve one start (see the module docstring); returns its :class:`StartRecord`."""
+    t0 = time.perf_counter()
+    hv = objective.hook_values()
+    sym = problem.case.config.symmetric
+    start = {f.label: float(v) for f, v in zip(free, values)}
+    try:
+        params, va = _params_with(base_params, free, values, sym)
+    except ValueError as exc:
+        return StartRecord(index, start, "failed", reason=f"invalid start: {exc}",
+                           wall_s=time.perf_counter() - t0)
+    gv = va if va is not None else gait_default
+    reasons = []
+    used_fallback = False
+    r = None
+    iters = 0
+    if base is not None:
+        r = problem.solve(params, gv, warm=_seed_from(base, problem.free, free, values), hook_values=hv)
+        iters += r.iterations
+        if not r.solved:
+            reasons.append(f"from the best trajectory: {r.status}: {r.message}")
+    if r is None or (not r.solved and fallback):
+        used_fallback = base is not None
+        r = problem.solve(params, gv, hook_values=hv)
+        iters += r.iterations
+        if not r.solved:
+            reasons.append(f"{'guess-scan fallback' if used_fallback else 'from the guess scan'}: "
+                           f"{r.status}: {r.message}")
+    if not r.solved:
+        return StartRecord(index, start, "failed", reason=" | ".join(reasons), iterations=iters,
+                           wall_s=time.perf_counter() - t0, fallback=used_fallback)
+    # proximal refinement: move the regularisation's anchor to the solution
+    steps = 0
+    vals = _values_of(r, free)
+    for _ in range(proximal):
+        va_r = float(r.apex.vx) if any(f.name == "apex_speed" for f in free) else gv
+        r2 = problem.solve(r.params, va_r, warm=r, hook_values=hv)
+        iters += r2.iterations
+        if not r2.solved:
+            r2 = problem.solve(r.params, va_r, warm=replace(r, lam_x=None, lam_g=None), hook_values=hv)
+            iters += r2.iterations
+            if not r2.solved:
+                break
+        steps += 1
+        v2 = _values_of(r2, free)
+        change = _rel_change(v2, vals)
+        r, vals = r2, v2
+        if change < proximal_tol:
+            break
+    obj = float(r.objective) / objective.scale
+    return StartRecord(index, start, "solved", obj, vals, reason=r.message, iterations=iters,
+                       wall_s=time.perf_counter() - t0, fallback=used_fallback,
+                       proximal_steps=steps, result=r)
+
+
+def distinct_optima(records: Sequence[StartRecord], free: Sequence[FreeVar], rel_tol: float = 1e-3) -> list[dict[str, Any]]:
+    """Solved starts grouped into distinct local optima (relative parameter distance), best first."""
+    solved = sorted([r for r in records if r.status == "solved"], key=lambda r: r.objective)
+    optima: list[dict[str, Any]] = []
+    for r in solved:
+        for o in optima:
+            if _rel_change(r.values, o["values"]) < rel_tol * 10:
+                o["starts"].append(r.index)
+                break
+        else:
+            optima.append({"objective": r.objective, "values": dict(r.values), "starts": [r.index]})
+    return optima
+
+
+def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Params, *, n_starts: int = 8,
+                   seed: int = 0, method: str = "sobol", base=None, fallback: bool = True,
+                   proximal: int = 6, gait_default: float | None = None) -> list[StartRecord]:
+    """Every start of a fit, in order (deterministic for a given seed)."""
+    table = sample_starts(free, n_starts, seed, method)
+    records: list[StartRecord] = []
+    best = base
+    best_obj = math.inf
+    for i, row in enumerate(table):
+        rec = solve_start(problem, objective, free, row, base_params, base=best, fallback=fallback,
+                          proximal=proximal, index=i, gait_default=gait_default)
+        records.append(rec)
+        if rec.status == "solved" and rec.objective < best_obj:
+            best, best_obj = rec.result, rec.objective
+    return records

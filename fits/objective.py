@@ -1,0 +1,293 @@
+"""The fit objective: a weighted, smooth mismatch between a gait NLP and a subject's data.
+
+Terms (each dropped where the subject has no data or its weight is 0):
+
+- spatio-temporal: sum_i w_i ((y_i(model) - y_i(data)) / y_i(data))^2 over every target the
+  NLP can express symbolically (SPEC sec. 6 names; cadence enters as step_frequency).
+- GRF curves (vertical ``fy`` and fore-aft ``fx``, per leg), on normalised stance time
+  s = t / t_LO.  The DATA curve is represented by a smooth basis
+  ``f(s) = a + b s + sum_m c_m sin(m pi s)`` (least squares, done once in numpy); its
+  coefficients are NLP parameters.  The MODEL's GRF at every mesh node and collocation point of
+  the stance, at its own (variable) normalised time s_i = (t_i - t_TD) / T_stance, is compared with
+  f(s_i); the squared mismatch is integrated by the trapezoid rule over s and divided by the
+  data's variance, so the term is (1 - R^2)-like and smooth in every NLP variable.
+- stance-time factor (SPEC sec. 7): w ((T_stance(model) - T_stance(data)) / T_stance(data))^2 per
+  leg whose curve is on a time axis.
+- power (``p`` total = Fx vx + Fy vy, ``p_vertical`` = Fy vy), treated like GRF curves.
+
+Every data value and weight is an NLP parameter (``hook_values``), so one built NLP serves
+every subject whose data has the same STRUCTURE (:attr:`FitObjective.key`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import casadi as ca
+import numpy as np
+
+from .subject import Subject
+
+#: Spatio-temporal outputs the NLP expresses symbolically (GaitSymbols.spatiotemporal()).
+SYMBOLIC_OUTPUTS = ("stance_time", "single_support", "double_support", "step_time", "step_length",
+                    "step_frequency", "single_support_pct", "double_support_pct",
+                    "cop_displacement", "theta_td", "stride_time", "stride_length", "speed",
+                    "apex_speed")
+
+#: Default weights (per term family; a target name overrides its family weight).
+DEFAULT_WEIGHTS: dict[str, float] = {"spatiotemporal": 1.0, "grf": 0.5, "stance_time": 1.0,
+                                     "power": 0.2}
+
+N_SINE = 10
+
+
+def _basis(s: np.ndarray | ca.SX, n_sine: int):
+    if isinstance(s, np.ndarray):
+        cols = [np.ones_like(s), s] + [np.sin(m * math.pi * s) for m in range(1, n_sine + 1)]
+        return np.stack(cols, axis=1)
+    return [1, s] + [ca.sin(m * math.pi * s) for m in range(1, n_sine + 1)]
+
+
+def curve_coefficients(s, y, n_sine: int = N_SINE) -> np.ndarray:
+    """Least-squares coefficients of the smooth data representation of one curve."""
+    s = np.asarray(s, float)
+    y = np.asarray(y, float)
+    # densify by linear interpolation so sparse curves do not make the fit ill-posed
+    sg = np.linspace(0.0, 1.0, max(201, 4 * s.size))
+    yg = np.interp(sg, s, y)
+    A = _basis(sg, n_sine)
+    coef, *_ = np.linalg.lstsq(A, yg, rcond=None)
+    return coef
+
+
+def eval_curve(coef, s, n_sine: int = N_SINE) -> np.ndarray:
+    return _basis(np.asarray(s, float), n_sine) @ np.asarray(coef, float)
+
+
+def stance_series(sym, leg: str) -> tuple[list, list, list, list, list, Any]:
+    """(times from TD, Fx, Fy, vx, vy, stance duration) of ``leg``'s stance (as
+    GaitSymbols.stance_samples, with the COM velocity for power)."""
+    plan, cfg = sym.plan, sym.config
+    name = sym.stance_of(leg) if not cfg.symmetric else f"{cfg.other(plan.stances[plan.first].leg)}1"
+    t_td = sym.event_times[[ph.index for ph in plan.phases
+                            if ph.end_event == "TD" and ph.event_stance == name][0]]
+    T, FX, FY, VX, VY = [], [], [], [], []
+
+    def add(nd, k, j, shift):
+        T.append(nd.t[k] + shift)
+        FX.append(nd.grf[k][2 * j])
+        FY.append(nd.grf[k][2 * j + 1])
+        VX.append(nd.xd[k][2])
+        VY.append(nd.xd[k][3])
+
+    for ph, nd in zip(plan.phases, sym.nodes):
+        if name not in ph.stances:
+            continue
+        j = ph.stances.index(name)
+        for k in range(len(nd.t)):
+            if ph.index > 0 and k == 0:
+                continue
+            add(nd, k, j, -t_td)
+    t_end = sym.event_times[-1]
+    first = plan.first
+    for ph, nd in zip(plan.phases, sym.nodes):
+        if first not in ph.stances or ph.end_event == "APEX":
+            continue
+        j = ph.stances.index(first)
+        for k in range(1, len(nd.t)):
+            add(nd, k, j, t_end - t_td)
+        if ph.end_event == "LO" and ph.event_stance == first:
+            break
+    stance_time = sym.spatiotemporal()["stance_time"][leg]
+    return T, FX, FY, VX, VY, stance_time
+
+
+@dataclass
+class FitObjective:
+    """Structure and values of one subject's fit objective.
+
+    Build with :meth:`from_subject`; ``hook`` is the ``objective_hook`` of
+    :class:`slipfit.ocp.solve.GaitProblem`, ``key`` its cache key, ``hook_values()`` the values.
+    """
+
+    target_keys: list[tuple[str, str | None]]
+    target_values: np.ndarray
+    target_weights: np.ndarray
+    curves: list[tuple[str, str]]           # (leg, field) of GRF/power curves
+    curve_coef: dict[tuple[str, str], np.ndarray]
+    curve_weights: dict[tuple[str, str], float]  # weight / data variance
+    stance_legs: list[str]                   # legs with a stance-time term
+    stance_values: dict[str, float]
+    stance_weights: dict[str, float]
+    scale: float = 1.0e3
+    n_sine: int = N_SINE
+    dropped: list[str] = field(default_factory=list)
+    weights: dict[str, float] = field(default_factory=dict)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_subject(cls, subject: Subject, weights: Mapping[str, float] | None = None,
+                     targets: list[str] | None = None, legs_model: tuple[str, str] | None = None,
+                     scale: float = 1.0e3, n_sine: int = N_SINE) -> "FitObjective":
+        """Objective of ``subject``: ``weights`` per family (``spatiotemporal``, ``grf``,
+        ``stance_time``, ``power``) or per target name / ``grf.fy`` / ``grf.MP.fx`` style keys;
+        ``targets`` restricts the spatio-temporal targets used (default: all)."""
+        w = dict(DEFAULT_WEIGHTS)
+        for k, v in (weights or {}).items():
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"weights.{k} = {v!r} must be a finite number >= 0")
+            w[k] = float(v)
+        nd = subject.nondimensional_targets()
+        keys, vals, wts, dropped = [], [], [], []
+        for name in sorted(nd):
+            if targets is not None and name not in targets and not (
+                    name == "step_frequency" and "cadence" in targets):
+                continue
+            if name not in SYMBOLIC_OUTPUTS:
+                dropped.append(f"target {name}: not expressible in the NLP (reported, not fitted)")
+                continue
+            wn = w.get(name, w.get("cadence" if name == "step_frequency" else name, w["spatiotemporal"]))
+            value = nd[name]
+            items = sorted(value.items()) if isinstance(value, dict) else [(None, value)]
+            for leg, v in items:
+                wl = w.get(f"{name}.{leg}", wn) if leg else wn
+                if v == 0:
+                    raise ValueError(f"targets.{name}{'.' + leg if leg else ''} = 0: a relative error "
+                                     "needs a non-zero target")
+                keys.append((name, leg))
+                vals.append(float(v))
+                wts.append(float(wl))
+        curves, coef, cw, st_legs, st_vals, st_w = [], {}, {}, [], {}, {}
+        for kind, fields in (("grf", ("fy", "fx")), ("power", ("p", "p_vertical"))):
+            data = subject.nondimensional_grf() if kind == "grf" else subject.nondimensional_power()
+            for leg in sorted(data):
+                c = data[leg]
+                for f in fields:
+                    if c.get(f) is None:
+                        continue
+                    wf = w.get(f"{kind}.{leg}.{f}", w.get(f"{kind}.{f}", w[kind]))
+                    y = np.asarray(c[f], float)
+                    var = float(np.var(np.interp(np.linspace(0, 1, 201), c["s"], y)))
+                    if var <= 1e-12:
+                        dropped.append(f"{kind}.{leg}.{f}: constant curve (no shape to fit)")
+                        continue
+                    key = (leg, f"{kind}:{f}")
+                    curves.append(key)
+                    coef[key] = curve_coefficients(c["s"], y, n_sine)
+                    cw[key] = wf / var
+                if c.get("stance_time") is not None and leg not in st_legs:
+                    st_legs.append(leg)
+                    st_vals[leg] = float(c["stance_time"])
+                    st_w[leg] = w.get(f"stance_time.{leg}", w["stance_time"])
+        obj = cls(keys, np.array(vals), np.array(wts), curves, coef, cw, st_legs, st_vals, st_w,
+                  scale, n_sine, dropped, w)
+        total = float(np.sum(obj.target_weights)) + sum(cw.values()) + sum(st_w.values())
+        if not keys and not curves:
+            raise ValueError("targets: the subject has no target and no curve the fit can use")
+        if total <= 0:
+            raise ValueError(f"weights: every objective weight is zero ({w})")
+        return obj
+
+    # ------------------------------------------------------------------ NLP side
+    @property
+    def key(self) -> tuple:
+        """Structure of the objective (hashable): same key -> same NLP."""
+        return ("fit-objective-v1", tuple(self.target_keys), tuple(self.curves),
+                tuple(self.stance_legs), self.scale, self.n_sine)
+
+    def hook(self, sym) -> ca.SX:
+        out = sym.spatiotemporal()
+        J = ca.SX(0)
+        n = len(self.target_keys)
+        if n:
+            tv = sym.parameter("fit:targets", n)
+            tw = sym.parameter("fit:target_weights", n)
+            for i, (name, leg) in enumerate(self.target_keys):
+                m = out[name][leg] if leg is not None else out[name]
+                J += tw[i] * ((m - tv[i]) / tv[i]) ** 2
+        series = {}
+        for leg, kf in self.curves:
+            if leg not in series:
+                series[leg] = stance_series(sym, leg)
+            T, FX, FY, VX, VY, Ts = series[leg]
+            kind, f = kf.split(":")
+            if kind == "grf":
+                model = FX if f == "fx" else FY
+            else:
+                model = [fx * vx + fy * vy for fx, fy, vx, vy in zip(FX, FY, VX, VY)] if f == "p" \
+                    else [fy * vy for fy, vy in zip(FY, VY)]
+            cpar = sym.parameter(f"fit:coef:{leg}:{kf}", self.n_sine + 2)
+            wpar = sym.parameter(f"fit:w:{leg}:{kf}", 1)
+            s = [t / Ts for t in T]
+            err = []
+            for si, mi in zip(s, model):
+                b = _basis(si, self.n_sine)
+                d = sum(b[q] * cpar[q] for q in range(self.n_sine + 2))
+                err.append((mi - d) ** 2)
+            integral = 0
+            for i in range(len(s) - 1):
+                integral += 0.5 * (s[i + 1] - s[i]) * (err[i] + err[i + 1])
+            J += wpar * integral
+        for leg in self.stance_legs:
+            Ts = out["stance_time"][leg]
+            tpar = sym.parameter(f"fit:stance:{leg}", 2)  # (value, weight)
+            J += tpar[1] * ((Ts - tpar[0]) / tpar[0]) ** 2
+        return self.scale * J
+
+    def curve_residuals(self, sym) -> list:
+        """Residuals r_i = sqrt(w trapezoid_i / var) (F_model(s_i) - f_data(s_i)) of every curve
+        (their squares sum to the curve terms of the objective, up to the trapezoid rule)."""
+        res = []
+        series = {}
+        for leg, kf in self.curves:
+            if leg not in series:
+                series[leg] = stance_series(sym, leg)
+            T, FX, FY, VX, VY, Ts = series[leg]
+            kind, f = kf.split(":")
+            if kind == "grf":
+                model = FX if f == "fx" else FY
+            else:
+                model = [fx * vx + fy * vy for fx, fy, vx, vy in zip(FX, FY, VX, VY)] if f == "p" \
+                    else [fy * vy for fy, vy in zip(FY, VY)]
+            cpar = sym.parameter(f"fit:coef:{leg}:{kf}", self.n_sine + 2)
+            wpar = sym.parameter(f"fit:w:{leg}:{kf}", 1)
+            s = [t / Ts for t in T]
+            n = len(s)
+            for i, (si, mi) in enumerate(zip(s, model)):
+                lo, hi = s[max(i - 1, 0)], s[min(i + 1, n - 1)]
+                b = _basis(si, self.n_sine)
+                d = sum(b[q] * cpar[q] for q in range(self.n_sine + 2))
+                res.append(ca.sqrt(wpar * ca.fmax(0.5 * (hi - lo), 1e-12)) * (mi - d))
+        return res
+
+    def hook_values(self) -> dict[str, Any]:
+        hv: dict[str, Any] = {}
+        if self.target_keys:
+            hv["fit:targets"] = self.target_values
+            hv["fit:target_weights"] = self.target_weights
+        for key in self.curves:
+            leg, kf = key
+            hv[f"fit:coef:{leg}:{kf}"] = self.curve_coef[key]
+            hv[f"fit:w:{leg}:{kf}"] = self.curve_weights[key]
+        for leg in self.stance_legs:
+            hv[f"fit:stance:{leg}"] = [self.stance_values[leg], self.stance_weights[leg]]
+        return hv
+
+    def value(self, model_outputs: Mapping[str, Any], gait=None) -> float:
+        """The objective evaluated on a (re-simulated) gait's outputs, without the scale."""
+        J = 0.0
+        for (name, leg), v, wt in zip(self.target_keys, self.target_values, self.target_weights):
+            m = model_outputs[name][leg] if leg is not None else model_outputs[name]
+            J += wt * ((m - v) / v) ** 2
+        return J
+
+    def describe(self) -> dict[str, Any]:
+        return {"targets": [f"{n}.{l}" if l else n for n, l in self.target_keys],
+                "target_weights": [float(v) for v in self.target_weights],
+                "curves": [f"{kf.replace(':', '.')}.{leg}" for leg, kf in self.curves],
+                "curve_representation": f"a + b s + sum_{{m=1..{self.n_sine}}} c_m sin(m pi s), "
+                                        "s = t / t_LO; model nodes compared at their own s, "
+                                        "trapezoid-integrated, divided by the data variance",
+                "stance_time_terms": list(self.stance_legs), "weights": dict(self.weights),
+                "scale": self.scale, "dropped": list(self.dropped)}
