@@ -105,7 +105,15 @@ def _add_simulate(subparsers: argparse._SubParsersAction) -> None:
 def _run_solve(args: argparse.Namespace) -> int:
     from slipfit.ocp.solve import solve
 
-    case = load_json(args.case)
+    if args.case.startswith("builtin:"):
+        from slipfit.ocp.cases import ALL_CASES
+
+        name = args.case.split(":", 1)[1]
+        if name not in ALL_CASES:
+            raise _InvalidInput(f"unknown built-in case {name!r}; known: {sorted(ALL_CASES)}")
+        case = ALL_CASES[name]()
+    else:
+        case = load_json(args.case)
     opts = {}
     if args.intervals is not None:
         opts["n_intervals"] = args.intervals
@@ -125,7 +133,10 @@ def _add_solve(subparsers: argparse._SubParsersAction) -> None:
         description="Solve a CASE (SPEC section 9) for its periodic gait; free quantities are kept "
                     "closest to their given values. RESULT status: solved | infeasible | "
                     "not_converged | failed_verification | invalid_input.")
-    p.add_argument("case", metavar="CASE.json", help="CASE file")
+    p.add_argument("case", metavar="CASE.json",
+                   help="CASE file, or builtin:NAME for a built-in case of slipfit.ocp.cases "
+                        "(geyer_2006, tan_4, tan_3, tan_2.1, omega1, omega2, vbla, asymmetric_fixed, "
+                        "asymmetric_omega2, stiff)")
     p.add_argument("--out", metavar="RESULT.json", help="write the RESULT as JSON")
     p.add_argument("--intervals", type=int, default=None,
                    help="shooting intervals per phase (default: chosen from the leg stiffness)")
