@@ -51,8 +51,9 @@ def shooting(problem: GaitProblem, start: ApexState) -> tuple[ApexState, float]:
 
 
 def main() -> None:
-    ratios, resolves = [], []
-    print(f"{'case':18s} {'NLP s':>8s} {'shoot s':>8s} {'ratio':>7s} {'|dy|':>9s} {'resolve ms':>10s}")
+    ratios, ratios_ipopt, resolves = [], [], []
+    print("NLP s: whole solve incl. initial-guess sampling and re-simulation check; IPOPT s: the NLP alone")
+    print(f"{'case':18s} {'NLP s':>8s} {'IPOPT s':>8s} {'shoot s':>8s} {'ratio':>7s} {'ratio*':>7s} {'|dy|':>9s} {'resolve ms':>10s}")
     for name in CASES:
         case = cases.ALL_CASES[name]()
         prob = GaitProblem(case)
@@ -76,10 +77,14 @@ def main() -> None:
             prob.solve(warm=res)
             rs.append(time.perf_counter() - t)
         r = t_sh / t_nlp
+        ri = t_sh / res.ipopt_wall_s
         ratios.append(r)
+        ratios_ipopt.append(ri)
         resolves.append(statistics.median(rs))
-        print(f"{name:18s} {t_nlp:8.3f} {t_sh:8.3f} {r:7.1f} {abs(a.y - res.apex.y):9.1e} {1e3 * statistics.median(rs):10.1f}")
-    print(f"median speed-up of the NLP over shooting: {statistics.median(ratios):.1f}x")
+        print(f"{name:18s} {t_nlp:8.3f} {res.ipopt_wall_s:8.3f} {t_sh:8.3f} {r:7.1f} {ri:7.1f} "
+              f"{abs(a.y - res.apex.y):9.1e} {1e3 * statistics.median(rs):10.1f}")
+    print(f"median speed-up over shooting, whole verified solve: {statistics.median(ratios):.1f}x; "
+          f"IPOPT alone: {statistics.median(ratios_ipopt):.1f}x")
     print(f"median re-solve of a built problem (warm, incl. verification): {1e3 * statistics.median(resolves):.1f} ms")
 
 

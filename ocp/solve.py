@@ -128,6 +128,7 @@ class GaitResult:
     lam_g: np.ndarray | None = field(default=None, repr=False)
     objective: float | None = None
     notes: list[str] = field(default_factory=list)
+    ipopt_wall_s: float = 0.0
 
     @property
     def solved(self) -> bool:
@@ -144,7 +145,8 @@ class GaitResult:
             "outputs": sim["outputs"] if sim else None,
             "periodicity_residual": self.periodicity_residual,
             "solver": {"iterations": self.iterations, "wall_s": self.wall_s,
-                       "objective": self.objective, "mesh": list(self.mesh)},
+                       "ipopt_wall_s": self.ipopt_wall_s, "objective": self.objective,
+                       "mesh": list(self.mesh)},
             "model": self.case.config.to_dict(),
             "free": list(self.case.free),
             "verification": {"event_error": self.event_error,
@@ -280,6 +282,7 @@ class GaitProblem:
             mesh = mesh_for(params, durations, opts)
             nlp = build_nlp(c, self.free, self.gait_free, mesh, opts, self.hook, self.hook_key)
         iterations = 0
+        ipopt_wall = 0.0
         for attempt in range(opts.max_refinements + 1):
             pvec = nlp.parameter_vector(params, gv, hook_values)
             if x0 is None:
@@ -289,7 +292,9 @@ class GaitProblem:
             args = dict(x0=x0, p=pvec, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
             if warm_run:
                 args.update(lam_x0=lam_x0, lam_g0=lam_g0)
+            t_ip = time.perf_counter()
             sol = solver(**args)
+            ipopt_wall += time.perf_counter() - t_ip
             stats = solver.stats()
             iterations += int(stats.get("iter_count", 0))
             x = np.array(sol["x"]).ravel()
@@ -300,7 +305,7 @@ class GaitProblem:
             common = dict(case=c, params=sparams, iterations=iterations, mesh=list(mesh), nlp=nlp, x=x,
                           lam_x=np.array(sol["lam_x"]).ravel(), lam_g=np.array(sol["lam_g"]).ravel(),
                           objective=float(sol["f"]), nlp_values={k: values[k] for k in ("outputs", "events")},
-                          notes=notes)
+                          notes=notes, ipopt_wall_s=ipopt_wall)
             if status_ipopt not in SOLVED_IPOPT:
                 viol = nlp.violations(g)
                 where = "; ".join(f"{n} (by {v:.2e})" for n, v in viol[:4]) or "no constraint group violated"

@@ -164,45 +164,6 @@ class GaitSymbols:
             "apex_speed": self.apex0["vx"],
         }
 
-    def stance_samples(self, leg: str) -> tuple[list[ca.SX], list[ca.SX], list[ca.SX], ca.SX]:
-        """(times from TD, Fx, Fy, stance duration) of ``leg``'s stance over the stride.
-
-        For the contact that is already on the ground at the first apex, the part before the
-        apex is taken from the periodic copy at the end of the horizon (symmetric gaits: the
-        other leg's contact, mirrored)."""
-        plan = self.plan
-        name = self.stance_of(leg) if not self.config.symmetric else f"{self.config.other(plan.stances[plan.first].leg)}1"
-        t_td = self.event_times[[ph.index for ph in plan.phases if ph.end_event == "TD" and ph.event_stance == name][0]]
-        times, fx, fy = [], [], []
-        for ph, nd in zip(plan.phases, self.nodes):
-            if name not in ph.stances:
-                continue
-            j = ph.stances.index(name)
-            for k, t in enumerate(nd.t):
-                if ph.index > 0 and k == 0:
-                    continue  # shared with the previous phase's last node
-                times.append(t - t_td)
-                fx.append(nd.grf[k][2 * j])
-                fy.append(nd.grf[k][2 * j + 1])
-        # the rest of the stance (after the horizon's last apex) is the first phases' copy of the
-        # first contact: for symmetric gaits SS(a0) and DS(a0, b1) of leg a0
-        t_end = self.event_times[-1]
-        first = plan.first
-        for ph, nd in zip(plan.phases, self.nodes):
-            if first not in ph.stances or ph.end_event == "APEX":
-                continue
-            j = ph.stances.index(first)
-            for k, t in enumerate(nd.t):
-                if k == 0:
-                    continue
-                times.append(t + t_end - t_td)
-                fx.append(nd.grf[k][2 * j])
-                fy.append(nd.grf[k][2 * j + 1])
-            if ph.end_event == "LO" and ph.event_stance == first:
-                break
-        stance_time = self.spatiotemporal()["stance_time"][leg]
-        return times, fx, fy, stance_time
-
 
 @dataclass
 class Layout:
