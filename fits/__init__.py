@@ -7,6 +7,9 @@ from .identifiability import identifiability, relative_jacobian
 from .datasets import (heeled_literature, literature_sources, literature_subject, stroke_cohort,
                        stroke_subject_id, stroke_table, thesis_error_tables, thesis_errors,
                        thesis_heeled_results)
+from .objective import FitObjective
+from .multistart import sample_starts
+from .fit import FitResult, add_fit_parser, fit, fit_dict
 
 __all__ = [
     "Subject", "TARGET_KINDS", "TARGET_SI_UNITS", "GRF_UNITS", "POWER_UNITS", "CURVE_AXES",
@@ -17,4 +20,5 @@ __all__ = [
     "heeled_literature", "literature_sources", "literature_subject", "stroke_cohort",
     "stroke_subject_id", "stroke_table", "thesis_error_tables", "thesis_errors",
     "thesis_heeled_results",
+    "FitObjective", "sample_starts", "FitResult", "add_fit_parser", "fit", "fit_dict",
 ]

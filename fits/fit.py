@@ -430,6 +430,10 @@ def identifiability_of(result, objective: FitObjective, free: list[FreeVar]) -> 
     if ident["spatiotemporal_only"]:
         for k in ("output_names",):
             ident["spatiotemporal_only"].pop(k, None)
+    so = ident["spatiotemporal_only"]
+    if so and so.get("weak"):
+        extra = ("from the spatio-temporal targets alone, " + so["warning"]) if so.get("warning") else ""
+        ident["warning"] = (ident["warning"] + "; " + extra) if ident["warning"] else extra
     ident["output_names"] = names[:len(keys)] + ([f"{Jc.shape[0]} curve residuals"] if Jc.shape[0] else [])
     return ident
 

@@ -22,7 +22,7 @@ from .guess import GaitGuess, initial_point
 from .simguess import find_walking_start, guess_from_gait
 from .transcription import GaitNLP, ObjectiveHook
 
-SOLVED_IPOPT = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+SOLVED_IPOPT = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Feasible_Point_Found")  # all still verified
 INFEASIBLE_IPOPT = ("Infeasible_Problem_Detected", "Restoration_Failed",
                     "Search_Direction_Becomes_Too_Small")
 
