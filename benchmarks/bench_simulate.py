@@ -7,32 +7,14 @@ states between the two integrators.  No assertions on time.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 
-from slipfit.models import ApexState, ModelConfig, Params
+from slipfit.models import Params
+from slipfit.models.examples import simulation_starts
 from slipfit.models.simulate import simulate
 
-G = 9.81
-GK, GT, GE = 14000.0 / (80.0 * G), math.radians(21.0), 816.0 / (80.0 * G)
-
-
-def _vx(E: float, y: float, k: float) -> float:
-    return math.sqrt(2 * (E - y - k * (1 - y) ** 2 / 2))
-
-
-GAITS = {
-    "fixed": (ModelConfig(), {"k": GK, "td_angle": GT}, ApexState("R", 0.0, 0.970835, _vx(GE, 0.970835, GK))),
-    "tan": (ModelConfig(cop="tan"), {"k": 25.5, "td_angle": GT, "d": 0.15, "n_gamma": 4.0},
-            ApexState("R", 0.0, 0.975235, 0.30)),
-    "omega1": (ModelConfig(cop="omega1"), {"k": GK, "td_angle": GT, "u_td": 0.05},
-               ApexState("R", 0.0, 0.9708, 0.35, 0.02, 0.05)),
-    "omega2": (ModelConfig(cop="omega2"), {"k": GK, "td_angle": GT, "mu": 0.1},
-               ApexState("R", 0.0, 0.9708, 0.35)),
-    "vbla": (ModelConfig(touchdown="vbla"), {"k": GK, "rho": 0.3}, ApexState("R", 0.0, 0.9708, 0.35)),
-    "stiff": (ModelConfig(), {"k": 500.0, "td_angle": math.radians(5.0)}, ApexState("R", 0.0, 0.99833, 0.2)),
-}
+GAITS = simulation_starts()
 
 
 def _time(cfg, par, apex, method: str, repeats: int):

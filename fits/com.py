@@ -87,24 +87,29 @@ def integrate_com(t, fx_total, fy_total, mass_kg: float, window: tuple[float, fl
     return X, Y, vx, vy
 
 
-def locate_com(X, Y, loads: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]):
-    """Offsets (cx, cy) so that x = X + cx, y = Y + cy lies on every GRF's line of action.
-
-    ``loads`` = [(mask, fx, fy, cop_x)] per foot (mask: samples to use).  Returns
-    ``(cx, cy, rms)``, rms the RMS distance (m) of the COM from the lines of action.
-    """
+def _line_of_action_system(X, Y, loads):
+    """Rows A, right-hand side r and |F| of the linear conditions "the COM (X + cx, Y + cy) lies
+    on each loaded sample's GRF line of action through its COP" (unknowns cx, cy)."""
     rows, rhs, fmag = [], [], []
     for mask, fx, fy, p in loads:
         m = np.asarray(mask, bool)
         rows.append(np.c_[-fy[m], fx[m]])
         rhs.append(fy[m] * (X[m] - p[m]) - fx[m] * Y[m])
         fmag.append(np.hypot(fx[m], fy[m]))
-    A = np.vstack(rows)
-    r = np.concatenate(rhs)
+    return np.vstack(rows), np.concatenate(rhs), np.concatenate(fmag)
+
+
+def locate_com(X, Y, loads: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]):
+    """Offsets (cx, cy) so that x = X + cx, y = Y + cy lies on every GRF's line of action.
+
+    ``loads`` = [(mask, fx, fy, cop_x)] per foot (mask: samples to use).  Returns
+    ``(cx, cy, rms)``, rms the RMS distance (m) of the COM from the lines of action.
+    """
+    A, r, fmag = _line_of_action_system(X, Y, loads)
     if A.shape[0] < 3:
         raise ValueError("too few loaded samples to locate the COM from the GRF line of action")
     sol, *_ = np.linalg.lstsq(A, r, rcond=None)
-    res = (A @ sol - r) / np.concatenate(fmag)  # moment arm of each GRF about the COM, m
+    res = (A @ sol - r) / fmag  # moment arm of each GRF about the COM, m
     return float(sol[0]), float(sol[1]), float(np.sqrt(np.mean(res**2)))
 
 
@@ -115,13 +120,7 @@ def locate_com_with_leg_length(X, Y, loads, td_points, l0: float):
     point above the COM (a "virtual pivot"), this is less biased than :func:`locate_com`.
     Returns ``(cx, cy, rms)``."""
     from scipy.optimize import brentq
-    A_rows, r_rows, fm = [], [], []
-    for mask, fx, fy, p in loads:
-        m = np.asarray(mask, bool)
-        A_rows.append(np.c_[-fy[m], fx[m]])
-        r_rows.append(fy[m] * (X[m] - p[m]) - fx[m] * Y[m])
-        fm.append(np.hypot(fx[m], fy[m]))
-    A, r, fmag = np.vstack(A_rows), np.concatenate(r_rows), np.concatenate(fm)
+    A, r, fmag = _line_of_action_system(X, Y, loads)
     pts = np.asarray(td_points, float)
     if pts.size == 0:
         raise ValueError("no touchdown with a known COM to set the COM height from the leg length")

@@ -54,7 +54,8 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
-from slipfit.models.params import PARAM_NAMES, PARAM_SPECS, LAW_PARAMS, ModelConfig, Params
+from slipfit.models.case import validate_free
+from slipfit.models.params import PARAM_SPECS, LAW_PARAMS, ModelConfig, Params
 from slipfit.ocp.solve import GaitProblem
 
 from .identifiability import identifiability as _identifiability, relative_jacobian
@@ -146,18 +147,7 @@ def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
             if name not in params:
                 free.append(name)
         free.append("apex_speed")
-    for item in free:
-        name, _, leg = item.partition(".")
-        if item != "apex_speed" and name not in PARAM_NAMES:
-            raise ValueError(f"free entry {item!r}: {name!r} is not a parameter {list(PARAM_NAMES)} "
-                             "or apex_speed")
-        if item != "apex_speed" and name not in config.used_params:
-            raise ValueError(f"free entry {item!r}: model cop={config.cop!r}, touchdown="
-                             f"{config.touchdown!r} does not use {name!r}")
-        if leg and leg not in config.legs:
-            raise ValueError(f"free entry {item!r}: leg {leg!r} is not one of {list(config.legs)}")
-        if leg and config.symmetric:
-            raise ValueError(f"free entry {item!r} names one leg of a symmetric model; free {name!r}")
+    validate_free(free, config, quantities=("apex_speed",))
     sc = subject.scale
     va = options.get("apex_speed")
     if va is None and options.get("apex_speed_mps") is not None:

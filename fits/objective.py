@@ -206,25 +206,8 @@ class FitObjective:
             for i, (name, leg) in enumerate(self.target_keys):
                 m = out[name][leg] if leg is not None else out[name]
                 J += tw[i] * ((m - tv[i]) / tv[i]) ** 2
-        series = {}
-        for leg, kf in self.curves:
-            if leg not in series:
-                series[leg] = stance_series(sym, leg)
-            T, FX, FY, VX, VY, Ts = series[leg]
-            kind, f = kf.split(":")
-            if kind == "grf":
-                model = FX if f == "fx" else FY
-            else:
-                model = [fx * vx + fy * vy for fx, fy, vx, vy in zip(FX, FY, VX, VY)] if f == "p" \
-                    else [fy * vy for fy, vy in zip(FY, VY)]
-            cpar = sym.parameter(f"fit:coef:{leg}:{kf}", self.n_sine + 2)
-            wpar = sym.parameter(f"fit:w:{leg}:{kf}", 1)
-            s = [t / Ts for t in T]
-            err = []
-            for si, mi in zip(s, model):
-                b = _basis(si, self.n_sine)
-                d = sum(b[q] * cpar[q] for q in range(self.n_sine + 2))
-                err.append((mi - d) ** 2)
+        for _, s, diff, wpar in self._curve_mismatch(sym):
+            err = [d**2 for d in diff]
             integral = 0
             for i in range(len(s) - 1):
                 integral += 0.5 * (s[i + 1] - s[i]) * (err[i] + err[i + 1])
@@ -235,10 +218,9 @@ class FitObjective:
             J += tpar[1] * ((Ts - tpar[0]) / tpar[0]) ** 2
         return self.scale * J
 
-    def curve_residuals(self, sym) -> list:
-        """Residuals r_i = sqrt(w trapezoid_i / var) (F_model(s_i) - f_data(s_i)) of every curve
-        (their squares sum to the curve terms of the objective, up to the trapezoid rule)."""
-        res = []
+    def _curve_mismatch(self, sym):
+        """For every curve: ``(key, s, model - data at s, weight)`` at the model's stance nodes,
+        s = t / t_stance (data as the smooth basis whose coefficients are NLP parameters)."""
         series = {}
         for leg, kf in self.curves:
             if leg not in series:
@@ -253,12 +235,21 @@ class FitObjective:
             cpar = sym.parameter(f"fit:coef:{leg}:{kf}", self.n_sine + 2)
             wpar = sym.parameter(f"fit:w:{leg}:{kf}", 1)
             s = [t / Ts for t in T]
-            n = len(s)
-            for i, (si, mi) in enumerate(zip(s, model)):
-                lo, hi = s[max(i - 1, 0)], s[min(i + 1, n - 1)]
+            diff = []
+            for si, mi in zip(s, model):
                 b = _basis(si, self.n_sine)
-                d = sum(b[q] * cpar[q] for q in range(self.n_sine + 2))
-                res.append(ca.sqrt(wpar * ca.fmax(0.5 * (hi - lo), 1e-12)) * (mi - d))
+                diff.append(mi - sum(b[q] * cpar[q] for q in range(self.n_sine + 2)))
+            yield (leg, kf), s, diff, wpar
+
+    def curve_residuals(self, sym) -> list:
+        """Residuals r_i = sqrt(w trapezoid_i / var) (F_model(s_i) - f_data(s_i)) of every curve
+        (their squares sum to the curve terms of the objective, up to the trapezoid rule)."""
+        res = []
+        for _, s, diff, wpar in self._curve_mismatch(sym):
+            n = len(s)
+            for i, d in enumerate(diff):
+                lo, hi = s[max(i - 1, 0)], s[min(i + 1, n - 1)]
+                res.append(ca.sqrt(wpar * ca.fmax(0.5 * (hi - lo), 1e-12)) * d)
         return res
 
     def hook_values(self) -> dict[str, Any]:

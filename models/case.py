@@ -105,6 +105,26 @@ class Case:
         return out
 
 
+def validate_free(free, config: ModelConfig, quantities: tuple[str, ...] = GAIT_QUANTITIES) -> None:
+    """Check free entries ``"name"``, ``"name.LEG"`` or a gait quantity against the model;
+    raise ValueError naming the entry."""
+    for item in free:
+        if item in quantities:
+            continue
+        name, _, leg = item.partition(".")
+        if name not in PARAM_NAMES:
+            raise ValueError(f"free entry {item!r}: {name!r} is not a parameter {list(PARAM_NAMES)} "
+                             f"or a gait quantity {list(quantities)}")
+        if name not in config.used_params:
+            raise ValueError(f"free entry {item!r}: model cop={config.cop!r}, touchdown="
+                             f"{config.touchdown!r} does not use {name!r} (it reads "
+                             f"{list(config.used_params)})")
+        if leg and leg not in config.legs:
+            raise ValueError(f"free entry {item!r}: leg {leg!r} is not one of {list(config.legs)}")
+        if leg and config.symmetric:
+            raise ValueError(f"free entry {item!r} frees one leg of a symmetric gait; free {name!r}")
+
+
 def parse_case(case: Mapping[str, Any], *, require_gait: bool = True) -> Case:
     """Validate a CASE dict; raise ValueError naming the field and value on bad input."""
     if not isinstance(case, Mapping):
@@ -130,17 +150,7 @@ def parse_case(case: Mapping[str, Any], *, require_gait: bool = True) -> Case:
     free = case.get("free") or []
     if isinstance(free, str) or not all(isinstance(f, str) for f in free):
         raise ValueError(f"free must be a list of names, got {free!r}")
-    for item in free:
-        name, _, leg = item.partition(".")
-        if item in GAIT_QUANTITIES:
-            continue
-        if name not in PARAM_NAMES:
-            raise ValueError(f"free entry {item!r}: {name!r} is not a parameter {list(PARAM_NAMES)} "
-                             f"or a gait quantity {list(GAIT_QUANTITIES)}")
-        if leg and leg not in config.legs:
-            raise ValueError(f"free entry {item!r}: leg {leg!r} is not one of {list(config.legs)}")
-        if leg and config.symmetric:
-            raise ValueError(f"free entry {item!r} frees one leg of a symmetric gait; free {name!r}")
+    validate_free(free, config)
     apex = ApexState.from_dict(case["apex"], config.legs) if case.get("apex") is not None else None
     scale = None
     if case.get("subject") is not None:

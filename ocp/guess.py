@@ -39,7 +39,7 @@ def initial_point(nlp, guess: GaitGuess, params: Params) -> np.ndarray:
         x0[nlp.block(f"param:{name}.{leg}")] = params.get(name, leg)
     for i, ph in enumerate(guess.phases):
         x0[nlp.block(f"T{i}")] = ph.T
-        info = nlp._phase_vars[i]
+        info = nlp.phase_sizes[i]
         N, nd, na, K = info["N"], info["nd"], info["na"], colloc.degree
         h = ph.T / N
         X = np.concatenate([ph.state(ph.t0 + h * (k + 1)) for k in range(N)])

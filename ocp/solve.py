@@ -18,7 +18,8 @@ from slipfit.models.case import ApexState, Case, parse_case
 from slipfit.models.params import PARAM_SPECS, Params
 from slipfit.models.simulate import Gait, simulate
 
-from .guess import GaitGuess, initial_point
+from .guess import initial_point
+from .phases import phase_plan
 from .simguess import find_walking_start, guess_from_gait
 from .transcription import GaitNLP, ObjectiveHook
 
@@ -199,16 +200,14 @@ class GaitProblem:
             c = replace(c, gait_quantity="apex_speed", gait_value=c.apex.vx)
             self.case = c
         self.free = c.free_params()
-        for name, _ in self.free:
-            if name not in c.config.used_params:
-                raise ValueError(f"free parameter {name!r} is not used by model cop={c.config.cop!r}, "
-                                 f"touchdown={c.config.touchdown!r} (it reads {list(c.config.used_params)})")
         for name, leg in self.free:
             lo, hi = PARAM_SPECS[name].fit_bounds
             v = c.params.get(name, leg)
             if not lo <= v <= hi:
                 raise ValueError(f"start value of free parameter {name}.{leg} = {v!r} is outside its "
                                  f"bounds [{lo}, {hi}]")
+        self.plan = phase_plan(c.config.legs, c.config.symmetric,
+                               c.apex.leg if c.apex is not None else c.config.legs[0])
         self.gait_free = c.gait_quantity in c.free
         self.notes: list[str] = []
         moving = c.config.cop != "fixed"
@@ -218,17 +217,14 @@ class GaitProblem:
                               f"{c.gait_quantity} was freed (kept closest to {c.gait_value:g})")
 
     # ------------------------------------------------------------------
-    def _guess(self, params: Params) -> tuple[GaitGuess | None, Gait | None, str]:
+    def _walking_start(self, params: Params) -> tuple[Gait | None, str]:
+        """A forward simulation that walks over the NLP horizon (or None, with the reason)."""
         c = self.case
-        steps = 1 if c.config.symmetric else 2
         leg = c.apex.leg if c.apex is not None else c.config.legs[0]
         kw = {c.gait_quantity: c.gait_value}
-        gait, report = find_walking_start(c.config, params, max(steps, 1), leg=leg,
-                                          apex_speed=kw.get("apex_speed"), energy=kw.get("energy"),
-                                          apex=c.apex)
-        if gait is None:
-            return None, None, report
-        return None, gait, report
+        return find_walking_start(c.config, params, 1 if c.config.symmetric else 2, leg=leg,
+                                  apex_speed=kw.get("apex_speed"), energy=kw.get("energy"),
+                                  apex=c.apex)
 
     def solve(self, params: Params | None = None, gait_value: float | None = None, *,
               warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
@@ -267,26 +263,29 @@ class GaitProblem:
         if warm is not None and warm.x is not None and warm.nlp is not None:
             nlp, mesh = warm.nlp, warm.mesh
             x0, lam_x0, lam_g0 = warm.x, warm.lam_x, warm.lam_g
+            guess = None
             if not warm_duals:
                 lam_x0 = lam_g0 = None
             gait0 = warm.gait
         else:
             gait0 = guess_gait
             if gait0 is None:
-                _, gait0, report = self._guess(params)
+                gait0, report = self._walking_start(params)
                 notes.append(report)
                 if gait0 is None:
                     return GaitResult("infeasible", f"no initial guess: {report}", c, params,
                                       wall_s=time.perf_counter() - t_start, notes=notes)
-            durations = self._durations(gait0)
-            mesh = mesh_for(params, durations, opts)
+            guess = guess_from_gait(gait0, self.plan, c.config.cop)
+            mesh = mesh_for(params, [p.T for p in guess.phases], opts)
             nlp = build_nlp(c, self.free, self.gait_free, mesh, opts, self.hook, self.hook_key)
         iterations = 0
         ipopt_wall = 0.0
         for attempt in range(opts.max_refinements + 1):
             pvec = nlp.parameter_vector(params, gv, hook_values)
             if x0 is None:
-                x0 = initial_point(nlp, guess_from_gait(gait0, nlp.plan, c.config.cop), params)
+                if guess is None:
+                    guess = guess_from_gait(gait0, nlp.plan, c.config.cop)
+                x0 = initial_point(nlp, guess, params)
             warm_run = lam_x0 is not None
             solver = nlp.solver(warm=warm_run, ipopt=dict(opts.ipopt))
             args = dict(x0=x0, p=pvec, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
@@ -340,19 +339,9 @@ class GaitProblem:
             notes.append(f"mesh refined to {mesh} ({failed[0]})")
             nlp = build_nlp(c, self.free, self.gait_free, mesh, opts, self.hook, self.hook_key)
             if gait.ok:
-                gait0 = gait  # the re-simulated gait is the better guess
+                gait0, guess = gait, None  # the re-simulated gait is the better guess
             x0 = lam_x0 = lam_g0 = None
         return last  # pragma: no cover
-
-    def _durations(self, gait: Gait) -> list[float]:
-        g = guess_from_gait(gait, self.plan, self.case.config.cop)
-        return [p.T for p in g.phases]
-
-    @property
-    def plan(self):
-        from .phases import phase_plan
-        first = self.case.apex.leg if self.case.apex is not None else self.case.config.legs[0]
-        return phase_plan(self.case.config.legs, self.case.config.symmetric, first)
 
 
 def solve(case: Mapping[str, Any], **options: Any) -> dict[str, Any]:

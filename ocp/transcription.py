@@ -206,7 +206,7 @@ class GaitNLP:
                  gait_quantity: str = "apex_speed", gait_free: bool = False,
                  n_intervals: int | list[int] = 12, degree: int = 3, scheme: str = "legendre",
                  objective_hook: ObjectiveHook | None = None, first_leg: str | None = None,
-                 regularisation: float = 1.0, extra_free: tuple[str, ...] = ()) -> None:
+                 regularisation: float = 1.0) -> None:
         self.config = config
         self.free = list(free)
         self.gait_quantity = gait_quantity
@@ -273,7 +273,7 @@ class GaitNLP:
         cop_lo: dict[str, ca.SX] = {}
         t0 = ca.SX(0)
         event_times: list[ca.SX] = []
-        self._phase_vars: list[dict[str, Any]] = []
+        self.phase_sizes: list[dict[str, int]] = []  # per phase: N, nd, na
         for ph, N in zip(plan.phases, self.n_intervals):
             pm = phase_model(cfg.cop, len(ph.stances))
             label = ph.label(plan.stances)
@@ -308,7 +308,7 @@ class GaitNLP:
             Xcv = B.var(f"ph{ph.index}:Xc", pm.nd * N * K)
             Zv = B.var(f"ph{ph.index}:Z", pm.na * N) if pm.na else ca.SX(0, 1)
             Zcv = B.var(f"ph{ph.index}:Zc", pm.na * N * K) if pm.na else ca.SX(0, 1)
-            self._phase_vars.append({"N": N, "nd": pm.nd, "na": pm.na})
+            self.phase_sizes.append({"N": N, "nd": pm.nd, "na": pm.na})
             nd_t, nd_x, nd_z, nd_node = [t0], [xd_start], [za_start], [True]
             dyn, alg_res = [], []
             for k in range(N):
@@ -421,13 +421,12 @@ class GaitNLP:
 
         # periodicity (SPEC section 3: an independent set)
         last = plan.last
-        pm_last = phase_model(cfg.cop, 1)
+        pm1 = phase_model(cfg.cop, 1)
         c_last = ca.vertcat(*consts(last))
-        cop_end = pm_last.cop(xd_prev, ca.vertcat(*[za_prev[last]]) if algebraic else ca.SX(0, 1), c_last)[0]
-        pm0 = phase_model(cfg.cop, 1)
+        cop_end = pm1.cop(xd_prev, ca.vertcat(*[za_prev[last]]) if algebraic else ca.SX(0, 1), c_last)[0]
         c0 = ca.vertcat(*consts(a0))
         z0 = nodes[0].za[0]
-        cop0 = pm0.cop(nodes[0].xd[0], z0, c0)[0]
+        cop0 = pm1.cop(nodes[0].xd[0], z0, c0)[0]
         dx0 = 0 - cop0
         dx_end = xd_prev[0] - cop_end
         per = [dx_end - dx0, xd_prev[1] - y0]
@@ -441,7 +440,7 @@ class GaitNLP:
         B.constrain("periodicity at apex", ca.vertcat(*per))
 
         # gait quantity
-        energy0 = phase_model(cfg.cop, 1).energy(nodes[0].xd[0], z0, c0)
+        energy0 = pm1.energy(nodes[0].xd[0], z0, c0)
         gait_val = vx0 if self.gait_quantity == "apex_speed" else energy0
         obj = ca.SX(0)
         if self.gait_free:
@@ -493,7 +492,7 @@ class GaitNLP:
             self._event_keys.append((st.leg, ph.end_event, ph.event_stance))
         self._eval_events = ca.Function("events", [self.x, self.p], [ca.vertcat(*events)])
         apex_state = [dx0, y0, vx0, nodes[0].cop[0][0] - p_td[a0], theta_td[a0]]
-        sp0 = pm0.cop_speed(nodes[0].xd[0], z0, c0)[0]
+        sp0 = pm1.cop_speed(nodes[0].xd[0], z0, c0)[0]
         apex_state.append(sp0)
         self._eval_apex = ca.Function("apex", [self.x, self.p], [ca.vertcat(*apex_state)])
         self._eval_params = ca.Function("params", [self.x, self.p],

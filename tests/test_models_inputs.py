@@ -99,9 +99,10 @@ def _fixed(**par):
     # slow start far ahead: the body swings back and the leading leg unloads first
     (("R", 0.1, 0.95, 0.02), {"td_angle": 0.4}, {}, "leading leg R lifted off in double support"),
 ])
-def test_fallen_gait_names_failed_event(apex, par, kw, needle):
+@pytest.mark.parametrize("method", ["rk", "dop853"])  # both integrators name the same event
+def test_fallen_gait_names_failed_event(apex, par, kw, needle, method):
     cfg, p = _fixed(**par)
-    gait = simulate(cfg, p, ApexState(*apex), 2, **kw)
+    gait = simulate(cfg, p, ApexState(*apex), 2, method=method, **kw)
     assert not gait.ok
     assert gait.status.startswith("fell: ") and needle in gait.status
     with pytest.raises(RuntimeError, match="fell"):

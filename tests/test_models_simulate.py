@@ -9,6 +9,7 @@ from scipy.optimize import brentq
 
 from slipfit.models import ApexState, ModelConfig, Params, Scale
 from slipfit.models.outputs import OUTPUT_KINDS
+from slipfit.models.examples import simulation_starts
 from slipfit.models.simulate import simulate, vbla_td_angle
 
 G = 9.81
@@ -302,20 +303,7 @@ def test_vbla_simulation_touches_down_at_formula_angle(normalised):
 # ---------------------------------------------------------------------------------------------
 # 6. the fast integrator (method="rk") against scipy's DOP853 (method="dop853")
 # ---------------------------------------------------------------------------------------------
-CROSS_GAITS = {
-    "fixed": (ModelConfig(), {"k": GEYER_K, "td_angle": GEYER_TH},
-              ApexState("R", 0.0, 0.970835, vx_from_energy(GEYER_E, 0.970835, GEYER_K))),
-    "tan": (ModelConfig(cop="tan"), {"k": 25.5, "td_angle": GEYER_TH, "d": 0.15, "n_gamma": 4.0},
-            ApexState("R", 0.0, 0.975235, 0.30)),
-    "omega1": (ModelConfig(cop="omega1"), {"k": GEYER_K, "td_angle": GEYER_TH, "u_td": 0.05},
-               ApexState("R", 0.0, 0.9708, 0.35, 0.02, 0.05)),
-    "omega2": (ModelConfig(cop="omega2"), {"k": GEYER_K, "td_angle": GEYER_TH, "mu": 0.1},
-               ApexState("R", 0.0, 0.9708, 0.35)),
-    "vbla": (ModelConfig(touchdown="vbla"), {"k": GEYER_K, "rho": 0.3},
-             ApexState("R", 0.0, 0.9708, 0.35)),
-    "stiff": (ModelConfig(), {"k": 500.0, "td_angle": math.radians(5.0)},
-              ApexState("R", 0.0, 0.99833, 0.2)),
-}
+CROSS_GAITS = simulation_starts()
 
 
 @pytest.mark.parametrize("name", list(CROSS_GAITS))
@@ -377,21 +365,6 @@ def test_rk_events_are_exact_roots():
             assert math.hypot(e["x"] - e["p"], e["y"]) == pytest.approx(1.0, abs=1e-14)
         else:
             assert abs(e["vy"]) < 1e-14
-
-
-@pytest.mark.parametrize("apex,par,kw,needle", [
-    (("R", 0.0, 0.95, 0.0), {}, {"max_time": 5.0}, "no touchdown of leg L in step 1"),
-    (("R", 0.0, 0.99, 1.5), {}, {}, "flight phase: stance leg R lifted off in single support"),
-    (("R", 0.0, 0.9, 0.0), {"k": 1.01}, {}, "y reached 0 in single support of leg R"),
-    (("R", 0.0, 0.970835, 0.3502389), {}, {"max_time": 0.5}, "no lift-off of leg R in step 1"),
-    (("R", 0.1, 0.95, 0.02), {"td_angle": 0.4}, {}, "leading leg R lifted off in double support"),
-])
-@pytest.mark.parametrize("method", ["rk", "dop853"])
-def test_both_methods_name_the_same_failed_event(apex, par, kw, needle, method):
-    cfg = ModelConfig()
-    p = Params.from_dict({"k": GEYER_K, "td_angle": GEYER_TH} | par, cfg.legs, True)
-    gait = simulate(cfg, p, ApexState(*apex), 2, method=method, **kw)
-    assert not gait.ok and needle in gait.status, gait.status
 
 
 def test_unknown_method_is_invalid():

@@ -158,10 +158,9 @@ def test_energy_family_with_eigenvalues():
     ys = [r["apex"]["y"] for r in rows]
     assert all(np.isfinite(np.abs(r["eigenvalues"])).all() for r in rows)
     assert len(set(round(y, 9) for y in ys)) == 3
+    case = GaitProblem(cases.geyer_2006_case()).case
     for r in rows:  # every member is a fixed point of the simulator's return map
-        a = r["apex"]
-        g = simulate(rows[0]["params"] and GaitProblem(cases.geyer_2006_case()).case.config,
-                     GaitProblem(cases.geyer_2006_case()).case.params, ApexState(**a), 2)
+        g = simulate(case.config, case.params, ApexState(**r["apex"]), 2)
         assert g.periodicity_residual() < 1e-6
 
 
