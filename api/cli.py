@@ -8,10 +8,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any, Sequence
+
+from slipfit.models.jsonio import write_json
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID = 0, 1, 2
 
@@ -28,20 +29,6 @@ def load_json(path: str) -> Any:
         raise _InvalidInput(f"file not found: {path}") from None
     except json.JSONDecodeError as exc:
         raise _InvalidInput(f"{path} is not valid JSON: {exc}") from None
-
-
-def write_json(path: str, obj: Any) -> None:
-    """Write ``obj`` as indented JSON (NaN/inf written as null)."""
-    def clean(v: Any) -> Any:
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        return v
-
-    Path(path).write_text(json.dumps(clean(obj), indent=2) + "\n")
 
 
 def _fmt(v: Any) -> str:
@@ -143,24 +130,15 @@ def _add_solve(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run_solve)
 
 
-def _add_optional(sub: argparse._SubParsersAction) -> None:
-    """Subcommands of the fits layer (registered by their own modules)."""
-    from slipfit.fits import ingest as _ingest
+def _add_fits_commands(sub: argparse._SubParsersAction) -> None:
+    """Subcommands of the fits layer (each registered by its own module)."""
+    from slipfit.fits.cohort import add_cohort_parser
+    from slipfit.fits.fit import add_fit_parser
+    from slipfit.fits.ingest import add_ingest_parser
+    from slipfit.fits.report import add_report_parser
 
-    _ingest.add_ingest_parser(sub)
-    try:
-        from slipfit.fits import fit as _fit
-    except ImportError:  # pragma: no cover - fitting layer not installed
-        return
-    if hasattr(_fit, "add_fit_parser"):
-        _fit.add_fit_parser(sub)
-    try:
-        from slipfit.fits import cohort as _cohort
-    except ImportError:
-        return
-    for name in ("add_cohort_parser", "add_report_parser"):
-        if hasattr(_cohort, name):
-            getattr(_cohort, name)(sub)
+    for add in (add_ingest_parser, add_fit_parser, add_cohort_parser, add_report_parser):
+        add(sub)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -174,7 +152,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     _add_simulate(sub)
     _add_solve(sub)
-    _add_optional(sub)
+    _add_fits_commands(sub)
     return parser
 
 

@@ -344,3 +344,4 @@ def thesis_heeled_results() -> pd.DataFrame:
                            index=df.index, dtype=object)
     df.attrs["provenance"] = {"file": "heeled_model_results.csv", **PROVENANCE["heeled_model_results.csv"]}
     return df
+

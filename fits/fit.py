@@ -25,9 +25,13 @@ targets : list of str
     Restrict the spatio-temporal targets used in the objective (all are still reported).
 starts, seed, start_method : int, int, str
     Multistart size, seed and sequence (``sobol``/``halton``).
-start_box : "bounds" or float
-    Sample within the thesis' fit bounds, or within a factor (k~: x/÷ f) / relative span
-    (others: +- (f - 1) x start) around the start values, clipped to the bounds.
+start_box : "walking", "bounds" or float
+    Where the quasi-random starts are drawn: ``"walking"`` (default) the thesis' fit bounds
+    intersected with :data:`WALKING_BOX` (the region where walking gaits of the model exist on
+    the fit's mesh: a start at k~ = 700 on a mesh made for k~ = 20 costs IPOPT its whole time
+    budget), ``"bounds"`` the full fit bounds, or a factor f around the start values (k~: x/÷ f,
+    others: +- (f - 1) x start), clipped to the bounds.  The NLP's bounds are always the fit
+    bounds.
 apex_speed_bounds : (lo, hi)
     Relative bounds of the sampled apex speed (default 0.6, 1.6 x start).
 solve_options : dict
@@ -38,7 +42,8 @@ warm : FitResult
 identifiability : bool
     Compute the identifiability of the free parameters (default True).
 proximal : int
-    Proximal refinement steps per start (default 6).
+    Proximal refinement steps per start (default 0: the regularisation is already negligible,
+    see ``FIT_REGULARISATION``).
 """
 from __future__ import annotations
 
@@ -55,13 +60,14 @@ import casadi as ca
 import numpy as np
 
 from slipfit.models.case import validate_free
+from slipfit.models.jsonio import jsonable, write_json
 from slipfit.models.params import PARAM_SPECS, LAW_PARAMS, ModelConfig, Params
 from slipfit.ocp.solve import GaitProblem
 
 from .identifiability import identifiability as _identifiability, relative_jacobian
 from .metrics import (SPATIOTEMPORAL_OUTPUTS, adjusted_r2, err_sim_summary, errors_table,
                       symmetry_ratios)
-from .multistart import FreeVar, LOG_UNIFORM, distinct_optima, run_multistart
+from .multistart import FreeVar, LOG_UNIFORM, _values_of, distinct_optima, run_multistart
 from .objective import FitObjective
 from .subject import Subject
 
@@ -72,6 +78,15 @@ PARAM_SI = {"k": ("N/m", lambda v, sc: v * sc.mass_kg * 9.81 / sc.leg_length_m),
             "n_gamma": ("1", lambda v, sc: v), "mu": ("m/rad", lambda v, sc: v * sc.leg_length_m),
             "u_td": ("m/s", lambda v, sc: v * math.sqrt(9.81 * sc.leg_length_m)),
             "rho": ("1", lambda v, sc: v)}
+
+#: Start region of the quasi-random starts (``start_box="walking"``), non-dimensional.
+WALKING_BOX: dict[str, tuple[float, float]] = {"k": (5.0, 100.0), "td_angle": (0.15, 0.6),
+                                               "mu": (-0.6, 0.6), "u_td": (-0.3, 0.3)}
+
+#: Weight of the NLP's keep-close-to-the-start term in a fit (relative to the fit objective,
+#: which is O(1e-3..1) x 1e3): small enough not to bias the fitted values, non-zero so that
+#: directions the data do not determine still have a unique optimum.
+FIT_REGULARISATION = 1e-6
 
 _OPTION_NAMES = ("model", "free", "params", "apex_speed", "apex_speed_mps", "weights", "targets",
                  "starts", "seed", "start_method", "start_box", "apex_speed_bounds",
@@ -102,6 +117,24 @@ def _free_list(free: Any) -> list[str] | None:
     if not isinstance(free, (list, tuple)) or not all(isinstance(f, str) for f in free):
         raise ValueError(f"free must be a list of names, got {free!r}")
     return list(free)
+
+
+#: Solve settings of a fit (overridable by ``solve_options``): a mesh fine enough that the
+#: re-simulation check rarely asks for a refinement, and an IPOPT iteration cap so that a start
+#: that does not converge fails fast (recorded with its reason; other starts go on).  CPU time of
+#: the process, not wall time: the answer must hardly depend on the machine's load (a cohort has
+#: its own per-fit wall-clock timeout).
+FIT_SOLVE_DEFAULTS: dict[str, Any] = {"regularisation": FIT_REGULARISATION, "min_intervals": 12,
+                                      "max_refinements": 1,
+                                      "ipopt": {"max_iter": 250, "max_cpu_time": 15.0}}
+
+
+def _fit_solve_options(user: Mapping[str, Any] | None) -> dict[str, Any]:
+    out = copy.deepcopy(FIT_SOLVE_DEFAULTS)
+    user = dict(user or {})
+    out["ipopt"].update(dict(user.pop("ipopt", None) or {}))
+    out.update(user)
+    return out
 
 
 @dataclass
@@ -161,11 +194,11 @@ def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
         raise ValueError(f"starts = {starts} must be >= 1")
     return FitConfig(model, params, free, float(va), dict(options.get("weights") or {}),
                      options.get("targets"), starts, int(options.get("seed", 0)),
-                     options.get("start_method", "sobol"), options.get("start_box", "bounds"),
+                     options.get("start_method", "sobol"), options.get("start_box", "walking"),
                      tuple(options.get("apex_speed_bounds", (0.6, 1.6))),
-                     dict(options.get("solve_options") or {}),
-                     bool(options.get("identifiability", True)), int(options.get("proximal", 6)),
-                     bool(options.get("fallback", True)))
+                     _fit_solve_options(options.get("solve_options")),
+                     bool(options.get("identifiability", True)), int(options.get("proximal", 0)),
+                     bool(options.get("fallback", False)))
 
 
 def _free_vars(cfg: FitConfig, config: ModelConfig, params: Params) -> list[FreeVar]:
@@ -183,7 +216,10 @@ def _free_vars(cfg: FitConfig, config: ModelConfig, params: Params) -> list[Free
             start = params.get(name, lg)
             start = min(max(start, lo), hi)
             log = name in LOG_UNIFORM or (lo > 0 and hi / lo > 20)
-            if cfg.start_box != "bounds":
+            if cfg.start_box == "walking":
+                wlo, whi = WALKING_BOX.get(name, (lo, hi))
+                lo, hi = max(lo, wlo), min(hi, whi)
+            elif cfg.start_box != "bounds":
                 f = float(cfg.start_box)
                 if log:
                     lo, hi = max(lo, start / f), min(hi, start * f)
@@ -213,10 +249,51 @@ class FitResult:
     identifiability: dict | None = None
     wall_s: float = 0.0
     notes: list[str] = field(default_factory=list)
+    free_vars: list = field(default_factory=list)
 
     @property
     def solved(self) -> bool:
         return self.status == "solved"
+
+    def at_bounds(self, rel_tol: float = 1e-3) -> list[dict[str, Any]]:
+        """Free quantities that ended at one of their fit bounds (the data pull them further)."""
+        if self.best is None:
+            return []
+        values = _values_of(self.best, self.free_vars)
+        out = []
+        for f in self.free_vars:
+            if f.name not in PARAM_SPECS:
+                continue
+            v = values[f.label]
+            lo, hi = PARAM_SPECS[f.name].fit_bounds
+            span = max(hi - lo, 1e-12)
+            for side, b in (("lower", lo), ("upper", hi)):
+                if abs(v - b) <= rel_tol * span:
+                    out.append({"param": f.label, "value": v, "bound": b, "side": side})
+        return out
+
+    def explain_errors(self, threshold_pct: float = 20.0) -> str | None:
+        """Why targets miss by more than ``threshold_pct``: the free quantities stopped by their
+        bounds and the subject's data flags (see the data README); None if nothing misses."""
+        if self.best is None:
+            return f"no solution: {self.message}"
+        big = [(n, l, e) for n, row in self.errors().items()
+               for l, e in (row.items() if isinstance(row, dict) else [(None, row)]) if e > threshold_pct]
+        if not big:
+            return None
+        parts = ["errors above %g %%: " % threshold_pct + ", ".join(
+            f"{n}{'.' + l if l else ''} {e:.1f} %" for n, l, e in big)]
+        b = self.at_bounds()
+        if b:
+            parts.append("stopped by fit bounds: " + ", ".join(
+                f"{x['param']} = {x['value']:.4g} at its {x['side']} bound" for x in b))
+        else:
+            parts.append("no free quantity at a bound: a local optimum of the model (the data "
+                         "combination is outside what the model reaches nearby)")
+        flags = (self.subject.provenance or {}).get("flags") if self.subject.provenance else None
+        if flags:
+            parts.append("data flags: " + ", ".join(flags))
+        return "; ".join(parts)
 
     @property
     def gait(self):
@@ -338,6 +415,8 @@ class FitResult:
             "objective": self.objective.describe() if self.objective else None,
             "fit_objective": min((s.objective for s in self.starts if s.status == "solved"), default=None),
             "config": self.config.to_dict(),
+            "at_bounds": self.at_bounds(),
+            "error_explanation": self.explain_errors(),
             "fit_notes": list(self.notes),
         })
         if self.best is not None:
@@ -465,12 +544,12 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
     if not solved:
         msg = "every start failed: " + "; ".join(f"start {r.index}: {r.reason}" for r in records)
         return FitResult("failed", msg, subj, cfg, None, objective, records, [], None,
-                         time.perf_counter() - t0, notes)
+                         time.perf_counter() - t0, notes, free)
     best = min(solved, key=lambda r: r.objective)
     optima = distinct_optima(records, free)
     res = FitResult("solved", f"best of {len(solved)}/{len(records)} solved starts (start "
                     f"{best.index}, objective {best.objective:.4g}); {best.reason}", subj, cfg,
-                    best.result, objective, records, optima, None, 0.0, notes)
+                    best.result, objective, records, optima, None, 0.0, notes, free)
     if cfg.identifiability:
         try:
             res.identifiability = identifiability_of(best.result, objective, free)
@@ -484,7 +563,7 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
 
 def fit_dict(subject: Mapping[str, Any], **options: Any) -> dict[str, Any]:
     """:func:`fit` on a subject dict, returning the JSON-ready dict (``to_dict()``)."""
-    return fit(subject, **options).to_dict()
+    return jsonable(fit(subject, **options).to_dict())
 
 
 # ---------------------------------------------------------------------- CLI
@@ -504,6 +583,9 @@ def _run_fit(args: argparse.Namespace) -> int:
         opts["starts"] = args.starts
     if args.seed is not None:
         opts["seed"] = args.seed
+    if isinstance(raw, dict) and isinstance(raw.get("provenance"), dict) and "files" in raw["provenance"]:
+        from .ingest import fit_subject  # a `slipfit ingest` result: its fit-ready subset
+        raw = fit_subject(raw)
     try:
         res = fit(raw, **opts)
     except ValueError as exc:
@@ -522,22 +604,8 @@ def _run_fit(args: argparse.Namespace) -> int:
 
 
 def _write(path: str, obj: Any) -> None:
-    from pathlib import Path
-
-    def clean(v: Any) -> Any:
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, (np.floating, np.integer)):
-            return clean(v.item())
-        if isinstance(v, np.ndarray):
-            return clean(v.tolist())
-        if isinstance(v, dict):
-            return {str(k): clean(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        return v
-
-    Path(path).write_text(json.dumps(clean(obj), indent=2) + "\n")
+    """Write ``obj`` as strict JSON (see :mod:`slipfit.models.jsonio`)."""
+    write_json(path, obj)
 
 
 def add_fit_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:

@@ -13,9 +13,12 @@ Pipeline (:func:`analyse_table` per force file, :func:`ingest` pools the files):
 5. leg length by eq. 4.1, touchdown angles, force-length stiffness, omega2 slope mu;
 6. the spatio-temporal targets of SPEC sec. 6 with their stride-to-stride spread, mean GRF and
    COM power per leg on normalised stance time.
+
+:func:`fit_subject` turns the result into the input of :func:`slipfit.fits.fit.fit`.
 """
 from __future__ import annotations
 
+import copy
 import json
 import math
 from pathlib import Path
@@ -630,6 +633,60 @@ def grf_from_gait_cycle_pct(pct, fx, fy, *, unit: str = "N", stance_end_pct: flo
            "axis": "gait_cycle_pct"}
     if stride_time_s is not None:
         out["t_s"] = (pct / 100.0 * stride_time_s).tolist()
+    return out
+
+
+def fit_subject(subject: Mapping, *, targets: Iterable[str] | None = None, power: bool = False,
+                symmetric: bool = False) -> dict:
+    """An :func:`ingest` result as the input of :func:`slipfit.fits.fit.fit` (SPEC sec. 9).
+
+    The ingest result carries more than a fit subject admits: both ``cadence`` and
+    ``step_frequency`` (one is kept: ``step_frequency``, which the fit NLP expresses), the
+    curves' spread and counts and the COM power inside ``grf``.  Returned (a new dict; the input
+    is not altered): the subject fields, ``targets`` (all, or only the names in ``targets``),
+    ``grf`` per leg with ``t``/``fx``/``fy``/``unit``/``axis``, with ``power=True`` the COM
+    power per leg as ``power`` (``p``, ``p_vertical`` in W), ``params`` (the measured touchdown
+    angles, force-length stiffness and omega2 slope as start values; ``symmetric=True``
+    averages the legs, as a symmetric model needs one value) and ``provenance``."""
+    keep = None if targets is None else set(targets)
+    if keep is not None and "cadence" in keep:
+        keep.add("step_frequency")
+    tg = {}
+    for name, value in (subject.get("targets") or {}).items():
+        if name == "cadence" or value is None or (keep is not None and name not in keep):
+            continue
+        if isinstance(value, Mapping):
+            value = {leg: v for leg, v in value.items() if v is not None}
+            if not value:
+                continue
+        tg[name] = copy.deepcopy(value)
+    out = {k: copy.deepcopy(subject[k]) for k in ("id", "mass_kg", "leg_length_m", "legs")}
+    if subject.get("speed_mps") is not None:
+        out["speed_mps"] = float(subject["speed_mps"])
+    out["targets"] = tg
+    grf, pw = {}, {}
+    for leg, g in (subject.get("grf") or {}).items():
+        grf[leg] = {k: copy.deepcopy(g[k]) for k in ("t", "fx", "fy", "unit", "axis") if k in g}
+        if power and g.get("power") is not None:
+            pw[leg] = {"t": list(g["t"]), "p": list(g["power"]), "p_vertical": list(g["power_y"]),
+                       "unit": g.get("power_unit", "W"), "axis": g.get("axis", "time")}
+    if grf:
+        out["grf"] = grf
+    if pw:
+        out["power"] = pw
+    params = {}
+    for name, value in (subject.get("params") or {}).items():
+        if isinstance(value, Mapping):
+            value = {leg: float(v) for leg, v in value.items() if v is not None}
+            if not value:
+                continue
+            if symmetric:
+                value = float(np.mean(list(value.values())))
+        params[name] = value
+    if params:
+        out["params"] = params
+    if subject.get("provenance") is not None:
+        out["provenance"] = copy.deepcopy(subject["provenance"])
     return out
 
 

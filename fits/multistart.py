@@ -1,18 +1,18 @@
-"""Seeded multistart of a fit: quasi-random starts, each solved, verified and refined.
+"""Seeded multistart of a fit: quasi-random starts, each solved and verified.
 
-Starts: start 0 is the given start values; the others are a scrambled Sobol (or Halton) sequence
-seeded with ``seed`` over the free parameters' bounds (k~ and other positive scale parameters
-log-uniform).  Same seed, same starts, same answer.
+Starts: start 0 is the template gait continued to the data (:mod:`slipfit.fits.startgait`;
+if that fails, the given start values from a forward-simulation guess);
+start 1 the given start values; the others a scrambled Sobol (or Halton) sequence seeded with
+``seed`` over the free parameters' bounds (k~ and other positive scale parameters log-uniform).
+Same seed, same starts, same answer.
 
-Each start is solved with the fit objective.  The first start that has no solved neighbour takes
-its initial trajectory from the ocp layer's guess scan (a forward simulation that walks); later
-starts reuse the best solved trajectory with their own parameter values (a cold IPOPT start from
-it).  A start that fails that way falls back to the guess scan from its own parameters; if that
-also fails it is recorded as failed with the reason.
+Each later start is solved with the fit objective from the best solved trajectory so far, with
+its own parameter values (a cold IPOPT start); with ``fallback`` a failed start is retried from a
+forward-simulation guess of its own parameters.  A start that fails is recorded with the reason.
 
-The NLP keeps free parameters close to their given values by a regularisation term; a solved
-start is therefore refined by proximal re-solves (the given values moved to the last solution,
-warm-started), which removes that bias geometrically.
+The NLP's keep-close-to-the-start regularisation is negligible in a fit
+(``slipfit.fits.fit.FIT_REGULARISATION``); ``proximal`` > 0 re-solves with the anchor moved to
+the solution, which removes even that bias.
 """
 from __future__ import annotations
 
@@ -25,9 +25,15 @@ from typing import Any, Sequence
 import numpy as np
 from scipy.stats import qmc
 
-from slipfit.models.params import PARAM_SPECS, Params
+from slipfit.models.params import Params
 
 LOG_UNIFORM = ("k",)
+
+#: IPOPT caps of a start seeded from the best trajectory: an exploration, it fails fast (its
+#: record says so) rather than spend the time of the fit.  Iterations and CPU time of the
+#: process, not wall time, so that the answer hardly depends on the machine's load (a start
+#: whose IPOPT iterations degenerate into inertia corrections can take 0.5 s per iteration).
+SEEDED_START_IPOPT = {"max_iter": 80, "max_cpu_time": 2.5}
 
 
 @dataclass
@@ -137,7 +143,7 @@ def _rel_change(a: dict[str, float], b: dict[str, float]) -> float:
 
 
 def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params: Params, *,
-                base=None, fallback: bool = True, proximal: int = 6, proximal_tol: float = 1e-7,
+                base=None, fallback: bool = False, proximal: int = 0,
                 index: int = 0, gait_default: float | None = None) -> StartRecord:
     """Solve one start (see the module docstring); returns its :class:`StartRecord`."""
     t0 = time.perf_counter()
@@ -155,7 +161,8 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
     r = None
     iters = 0
     if base is not None:
-        r = problem.solve(params, gv, warm=_seed_from(base, problem.free, free, values), hook_values=hv)
+        r = problem.solve(params, gv, warm=_seed_from(base, problem.free, free, values), hook_values=hv,
+                          ipopt=SEEDED_START_IPOPT)
         iters += r.iterations
         if not r.solved:
             reasons.append(f"from the best trajectory: {r.status}: {r.message}")
@@ -167,9 +174,18 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
             reasons.append(f"{'guess-scan fallback' if used_fallback else 'from the guess scan'}: "
                            f"{r.status}: {r.message}")
     if not r.solved:
-        return StartRecord(index, start, "failed", reason=" | ".join(reasons), iterations=iters,
+        return StartRecord(index, start, "failed", reason="; then ".join(reasons), iterations=iters,
                            wall_s=time.perf_counter() - t0, fallback=used_fallback)
-    # proximal refinement: move the regularisation's anchor to the solution
+    return _solved_record(problem, objective, free, r, index, start, t0, proximal, iters, gv,
+                          used_fallback)
+
+
+def _solved_record(problem, objective, free: Sequence[FreeVar], r, index: int, start: dict[str, float],
+                   t0: float, proximal: int, iters: int, gv: float | None, used_fallback: bool = False,
+                   proximal_tol: float = 1e-7) -> StartRecord:
+    """Optional proximal refinement of a solved start (the regularisation's anchor moved to the
+    solution, warm re-solves), then its record."""
+    hv = objective.hook_values()
     steps = 0
     vals = _values_of(r, free)
     for _ in range(proximal):
@@ -177,10 +193,7 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
         r2 = problem.solve(r.params, va_r, warm=r, hook_values=hv)
         iters += r2.iterations
         if not r2.solved:
-            r2 = problem.solve(r.params, va_r, warm=replace(r, lam_x=None, lam_g=None), hook_values=hv)
-            iters += r2.iterations
-            if not r2.solved:
-                break
+            break
         steps += 1
         v2 = _values_of(r2, free)
         change = _rel_change(v2, vals)
@@ -208,14 +221,44 @@ def distinct_optima(records: Sequence[StartRecord], free: Sequence[FreeVar], rel
 
 
 def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Params, *, n_starts: int = 8,
-                   seed: int = 0, method: str = "sobol", base=None, fallback: bool = True,
-                   proximal: int = 6, gait_default: float | None = None) -> list[StartRecord]:
-    """Every start of a fit, in order (deterministic for a given seed)."""
-    table = sample_starts(free, n_starts, seed, method)
+                   seed: int = 0, method: str = "sobol", base=None, fallback: bool = False,
+                   proximal: int = 0, gait_default: float | None = None) -> list[StartRecord]:
+    """Every start of a fit, in order (deterministic for a given seed).
+
+    Without ``base`` (a solved fit of the same structure), start 0 is the template gait of
+    :mod:`slipfit.fits.startgait` continued to the subject's data (if that fails: the given start
+    values from a forward-simulation guess, with the ocp layer's homotopy); the remaining starts are the
+    given start values and then the quasi-random ones, each solved from the best trajectory so far
+    with its own parameter values."""
+    from .startgait import first_start
+
     records: list[StartRecord] = []
     best = base
     best_obj = math.inf
-    for i, row in enumerate(table):
+    rows = sample_starts(free, n_starts, seed, method)
+    if base is None:
+        t0 = time.perf_counter()
+        apex_free = any(f.name == "apex_speed" for f in free)
+        res, tp, va, report = first_start(problem, objective, base_params,
+                                          [f.name for f in free], gait_default, apex_free)
+        start = {f.label: (va if f.name == "apex_speed" else float(tp.get(f.name, f.leg or tp.legs[0])))
+                 for f in free}
+        if res is not None:
+            rec = _solved_record(problem, objective, free, res, 0, start, t0, proximal, res.iterations,
+                                 gait_default)
+            rec.reason = f"{report}; {rec.reason}"
+            best, best_obj = rec.result, rec.objective
+        else:  # the given start values from a forward-simulation guess (with the ocp homotopy)
+            rec = solve_start(problem, objective, free, rows[0], base_params, proximal=proximal,
+                              index=0, gait_default=gait_default)
+            rec.reason = f"template gait + target continuation: {report}; then the given start values: {rec.reason}"
+            rec.wall_s = time.perf_counter() - t0
+            if rec.status == "solved":
+                best, best_obj = rec.result, rec.objective
+        records.append(rec)
+        rows = rows[:max(n_starts - 1, 0)]
+    for row in rows:
+        i = len(records)
         rec = solve_start(problem, objective, free, row, base_params, base=best, fallback=fallback,
                           proximal=proximal, index=i, gait_default=gait_default)
         records.append(rec)

@@ -91,6 +91,11 @@ def stance_series(sym, leg: str) -> tuple[list, list, list, list, list, Any]:
             add(nd, k, j, -t_td)
     t_end = sym.event_times[-1]
     first = plan.first
+    if name not in plan.phases[-1].stances:
+        # the whole stance lies inside the horizon (the second leg of an asymmetric stride)
+        stance_time = sym.spatiotemporal()["stance_time"][leg]
+        return T, FX, FY, VX, VY, stance_time
+    # the stance is still on at the final apex: it continues as the first stance from t = 0
     for ph, nd in zip(plan.phases, sym.nodes):
         if first not in ph.stances or ph.end_event == "APEX":
             continue

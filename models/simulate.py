@@ -896,3 +896,17 @@ def simulate_case(case: Mapping[str, Any], steps: int = 2) -> dict[str, Any]:
                 "solver": {"iterations": None, "wall_s": time.perf_counter() - t0}}
     out["solver"]["wall_s"] = time.perf_counter() - t0
     return out
+
+
+def event_mismatch(reference: list[dict], events: list[dict]) -> float:
+    """Largest |difference| of time and COP position between ``reference`` events and the
+    ``events`` of a simulation, matched in order by leg and kind (inf if one is missing)."""
+    err, i = 0.0, 0
+    for ref in reference:
+        while i < len(events) and not (events[i]["kind"] == ref["kind"] and events[i]["leg"] == ref["leg"]):
+            i += 1
+        if i == len(events):
+            return math.inf
+        err = max(err, abs(events[i]["t"] - ref["t"]), abs(events[i]["p"] - ref["p"]))
+        i += 1
+    return err

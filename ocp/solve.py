@@ -10,13 +10,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
 from slipfit.models.case import ApexState, Case, parse_case
 from slipfit.models.params import PARAM_SPECS, Params
-from slipfit.models.simulate import Gait, simulate
+from slipfit.models.simulate import Gait, event_mismatch, simulate
 
 from .guess import initial_point
 from .phases import phase_plan
@@ -44,6 +44,10 @@ class SolveOptions:
         Mesh doublings tried when the re-simulation disagrees with the NLP (the error estimate).
     periodic_tol, event_tol : float
         Verification tolerances (SPEC/issue: 1e-6 and 1e-5).
+    regularisation : float
+        Weight of the keep-free-parameters-close-to-their-given-values term (relative squared
+        change).  It selects one gait when the free quantities are under-determined; a fit with
+        its own objective sets it small so the fitted values are not biased.
     ipopt : dict
         Extra IPOPT options.
     """
@@ -55,6 +59,7 @@ class SolveOptions:
     min_intervals: int = 8
     max_intervals: int = 120
     max_refinements: int = 2
+    regularisation: float = 1.0
     periodic_tol: float = 1e-6
     event_tol: float = 1e-5
     ipopt: tuple = ()
@@ -93,12 +98,12 @@ def build_nlp(case: Case, free: list[tuple[str, str]], gait_free: bool, mesh: li
     """A cached :class:`GaitNLP` for this structure (laws, free set, mesh, hook)."""
     first = case.apex.leg if case.apex is not None else case.config.legs[0]
     key = (case.config, tuple(free), case.gait_quantity, gait_free, tuple(mesh), opts.degree,
-           opts.scheme, first, hook_key if hook is not None else None)
+           opts.scheme, first, hook_key if hook is not None else None, opts.regularisation)
     nlp = _NLP_CACHE.get(key)
     if nlp is None:
         nlp = GaitNLP(case.config, free, gait_quantity=case.gait_quantity, gait_free=gait_free,
                       n_intervals=mesh, degree=opts.degree, scheme=opts.scheme,
-                      objective_hook=hook, first_leg=first)
+                      objective_hook=hook, first_leg=first, regularisation=opts.regularisation)
         if len(_NLP_CACHE) > 64:
             _NLP_CACHE.pop(next(iter(_NLP_CACHE)))
         _NLP_CACHE[key] = nlp
@@ -162,16 +167,7 @@ class GaitResult:
 
 
 def _event_error(nlp_events: list[dict], gait: Gait) -> float:
-    evs = [e for e in gait.events if e["t"] > 1e-12]
-    err, i = 0.0, 0
-    for ne in nlp_events:
-        while i < len(evs) and not (evs[i]["kind"] == ne["kind"] and evs[i]["leg"] == ne["leg"]):
-            i += 1
-        if i == len(evs):
-            return math.inf
-        err = max(err, abs(evs[i]["t"] - ne["t"]), abs(evs[i]["p"] - ne["p"]))
-        i += 1
-    return err
+    return event_mismatch(nlp_events, [e for e in gait.events if e["t"] > 1e-12])
 
 
 class GaitProblem:
@@ -229,16 +225,17 @@ class GaitProblem:
     def solve(self, params: Params | None = None, gait_value: float | None = None, *,
               warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
               guess_gait: Gait | None = None, warm_duals: bool = True,
-              homotopy: bool = True) -> GaitResult:
+              homotopy: bool = True, ipopt: Mapping[str, Any] | None = None) -> GaitResult:
         """Solve for ``params`` (default: the case's) and ``gait_value``.
 
         ``warm``: start from that result (primal and, with ``warm_duals``, dual values and IPOPT's
         warm-start options).  Without ``warm``, the guess is a forward simulation; if the solve
         then fails, ``homotopy`` continues from an easier gait of the same laws (see
-        :func:`slipfit.ocp.continuation.homotopy_start`).
+        :func:`slipfit.ocp.continuation.homotopy_start`).  ``ipopt``: IPOPT options for this
+        solve only (on top of the problem's), e.g. a tighter ``max_wall_time``.
         """
         res = self._solve(params, gait_value, warm=warm, hook_values=hook_values,
-                          guess_gait=guess_gait, warm_duals=warm_duals)
+                          guess_gait=guess_gait, warm_duals=warm_duals, ipopt=ipopt)
         if res.solved or warm is not None or not homotopy:
             return res
         from .continuation import homotopy_solve
@@ -252,7 +249,8 @@ class GaitProblem:
 
     def _solve(self, params: Params | None = None, gait_value: float | None = None, *,
                warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
-               guess_gait: Gait | None = None, warm_duals: bool = True) -> GaitResult:
+               guess_gait: Gait | None = None, warm_duals: bool = True,
+               ipopt: Mapping[str, Any] | None = None) -> GaitResult:
         c = self.case
         params = params or c.params
         gv = c.gait_value if gait_value is None else gait_value
@@ -287,7 +285,7 @@ class GaitProblem:
                     guess = guess_from_gait(gait0, nlp.plan, c.config.cop)
                 x0 = initial_point(nlp, guess, params)
             warm_run = lam_x0 is not None
-            solver = nlp.solver(warm=warm_run, ipopt=dict(opts.ipopt))
+            solver = nlp.solver(warm=warm_run, ipopt={**dict(opts.ipopt), **dict(ipopt or {})})
             args = dict(x0=x0, p=pvec, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
             if warm_run:
                 args.update(lam_x0=lam_x0, lam_g0=lam_g0)
@@ -332,7 +330,8 @@ class GaitProblem:
             last = GaitResult("failed_verification", "; ".join(failed), apex=apex, gait=gait,
                               event_error=ev_err, periodicity_residual=per,
                               wall_s=time.perf_counter() - t_start, **common)
-            if attempt == opts.max_refinements or min(mesh) >= opts.max_intervals:
+            if attempt == opts.max_refinements or min(mesh) >= opts.max_intervals \
+                    or (not gait.ok and gait0 is None):
                 return last
             # error estimate failed: refine the mesh and re-solve from the re-simulated gait
             mesh = [min(2 * n, opts.max_intervals) for n in mesh]

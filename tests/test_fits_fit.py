@@ -8,25 +8,17 @@ import math
 import numpy as np
 import pytest
 
-from slipfit.fits.fit import add_fit_parser, fit, fit_dict
+from slipfit.fits.fit import add_fit_parser, fit
 from slipfit.fits.multistart import FreeVar, sample_starts
+from slipfit.ocp.cases import asymmetric_omega2_case
 
-import importlib.util as _ilu
-import sys as _sys
-from pathlib import Path as _Path
-
-_spec = _ilu.spec_from_file_location("_fit_synth", _Path(__file__).with_name("_fit_synth.py"))
-_mod = _ilu.module_from_spec(_spec)
-_sys.modules["_fit_synth"] = _mod
-_spec.loader.exec_module(_mod)
-synthetic_subject = _mod.synthetic_subject
+from _fit_synth import synthetic_subject  # registered by conftest.py
 
 TAN = {"model": {"cop": "tan", "symmetric": True, "legs": ["R", "L"]},
        "params": {"k": 20.0, "td_angle": 0.35, "d": 0.15, "n_gamma": 3.0}, "apex_speed": 0.35}
 VBLA = {"model": {"cop": "fixed", "touchdown": "vbla", "symmetric": True, "legs": ["R", "L"]},
         "params": {"k": 20.0, "rho": 0.3}, "apex_speed": 0.35}
-OMEGA2 = {"model": {"cop": "omega2", "symmetric": False, "legs": ["MP", "LP"]},
-          "params": {"k": 25.5, "td_angle": {"MP": 0.33, "LP": 0.35}, "mu": 0.2}, "apex_speed": 0.3}
+OMEGA2 = asymmetric_omega2_case()  # hemiparetic-style gait, k.MP solved for periodicity
 
 
 def _rel(a, b):
@@ -111,7 +103,6 @@ def test_cli_parser_registers_fit():
 
 
 # ---------------------------------------------------------------------- recovery
-@pytest.mark.skip(reason="issue #4 in progress: fit recovery and cohort targets not yet met (see the session note); run by removing this mark")
 @pytest.mark.parametrize("noise, tol", [(0.0, 0.01), (0.02, 0.05)])
 def test_recovery_tan_symmetric(tan_subject, noise, tol):
     subj, truth = synthetic_subject(TAN, noise=noise, seed=1) if noise else tan_subject
@@ -127,7 +118,6 @@ def test_recovery_tan_symmetric(tan_subject, noise, tol):
     assert out["identifiability"]["singular_values"]
 
 
-@pytest.mark.skip(reason="issue #4 in progress: fit recovery and cohort targets not yet met (see the session note); run by removing this mark")
 def test_n_gamma_free_is_flagged(tan_subject):
     subj, truth = tan_subject
     subj = dict(subj, model={"cop": "tan", "symmetric": True},
@@ -140,7 +130,6 @@ def test_n_gamma_free_is_flagged(tan_subject):
     assert "n_gamma" in ident["warning"]
 
 
-@pytest.mark.skip(reason="issue #4 in progress: fit recovery and cohort targets not yet met (see the session note); run by removing this mark")
 @pytest.mark.parametrize("noise, tol", [(0.0, 0.01), (0.02, 0.05)])
 def test_recovery_vbla(vbla_subject, noise, tol):
     subj, truth = synthetic_subject(VBLA, noise=noise, seed=1) if noise else vbla_subject
@@ -152,43 +141,63 @@ def test_recovery_vbla(vbla_subject, noise, tol):
         assert _rel(res.params.get(name, "R"), truth["params"].get(name, "R")) < tol, name
 
 
-@pytest.mark.skip(reason="issue #4 in progress: fit recovery and cohort targets not yet met (see the session note); run by removing this mark")
-def test_recovery_omega2_asymmetric():
-    subj, truth = synthetic_subject(OMEGA2)
+@pytest.mark.parametrize("noise, tol", [(0.0, 0.01), (0.02, 0.05)])
+def test_recovery_omega2_asymmetric(noise, tol):
+    subj, truth = synthetic_subject(OMEGA2, noise=noise, seed=2)
+    mu = {leg: truth["params"].get("mu", leg) for leg in ("MP", "LP")}
     subj = dict(subj, model={"cop": "omega2", "symmetric": False},
-                params={"k": {"MP": 22.0, "LP": 29.0}, "td_angle": {"MP": 0.31, "LP": 0.37}, "mu": 0.2})
+                params={"k": {"MP": 22.0, "LP": 29.0}, "td_angle": {"MP": 0.31, "LP": 0.37}, "mu": mu})
     res = fit(subj, free=["k.MP", "k.LP", "td_angle.MP", "td_angle.LP", "apex_speed"], starts=1)
     assert res.solved, res.message
     errs = {f"{n}.{l}": _rel(res.params.get(n, l), truth["params"].get(n, l))
             for n in ("k", "td_angle") for l in ("MP", "LP")}
-    assert max(errs.values()) < 0.01, errs
+    assert max(errs.values()) < tol, errs
+    # the two legs really differ in the truth, and the fit tells them apart
+    assert abs(truth["params"].get("k", "MP") - truth["params"].get("k", "LP")) > 0.5
 
 
-@pytest.mark.skip(reason="issue #4 in progress: fit recovery and cohort targets not yet met (see the session note); run by removing this mark")
 def test_stroke_cohort_one_solution_per_subject():
-    """15 stroke subjects, omega2, k and mu per leg + apex speed free (start: Table 4.1), the six
-    spatio-temporal values as targets, measured touchdown angles fixed.  Thesis Table 4.6:
-    median 32.2 %, share below 10 % 0.20.  What this asserts is what the fit reaches today (see
-    the report): every subject gets a result, and solved subjects report their six errors."""
+    """Issue #4: the 15 stroke subjects, omega2, one solution each (k, mu and theta_td per leg +
+    apex speed free; starts: the measured touchdown angles and Table 4.1's speed); the six
+    spatio-temporal values of Table 4.2 as targets.  Errors are the RE-SIMULATED gait's outputs
+    against the table.  Thesis Table 4.6: median 32.2 %, share below 10 % 0.20.  Target: median
+    below 10 %, and a stated reason for every subject above 20 %."""
+    from slipfit.fits.cohort import subject_options
     from slipfit.fits.datasets import stroke_cohort
     from slipfit.fits.metrics import err_sim_summary
 
-    tables, failed, prev = {}, {}, None
+    tables, failed, reasons = {}, {}, {}
     for s in stroke_cohort():
-        res = fit(s, model="omega2", free=["k.MP", "k.LP", "mu.MP", "mu.LP", "apex_speed"],
-                  targets=["step_length", "single_support", "double_support"],
-                  apex_speed_mps=s.provenance["apex_speed_mps_table_4_1"],
-                  params={"k": 20.0, "mu": 0.0}, starts=1, warm=prev,
-                  solve_options={"n_intervals": 10}, identifiability=False)
-        assert res.status in ("solved", "failed")
-        if res.solved:
-            prev = res
-            tables[s.id] = res.errors()
-            assert len(res.err_sim()["errors"]) == 6
-        else:
+        res = fit(s, **subject_options(s, "omega2", starts=1))
+        if not res.solved:
             failed[s.id] = res.message
             assert all(st.reason for st in res.starts)
-    assert tables, failed
+            continue
+        assert res.gait.periodicity_residual() < 1e-6
+        tables[s.id] = res.errors()
+        six = res.err_sim()["errors"]
+        assert len(six) == 6
+        if max(six) > 20:
+            reasons[s.id] = res.explain_errors()
+            assert reasons[s.id], s.id
     summary = err_sim_summary(tables, ["MP", "LP"])
-    print("cohort:", summary["median_pct"], summary["share_below"], len(tables), "solved;", failed)
-    assert math.isfinite(summary["median_pct"])
+    print("cohort:", summary["median_pct"], summary["share_below"], len(tables), "solved;", failed, reasons)
+    assert len(tables) >= 14, failed
+    assert summary["median_pct"] < 10.0
+    assert summary["share_below"] > 0.5
+
+
+@pytest.mark.parametrize("leg", ["MP", "LP"])
+def test_curve_term_vanishes_at_the_truth_for_each_leg_of_an_asymmetric_gait(leg):
+    """The NLP's GRF-curve mismatch of each leg, at the true parameters, against curves sampled
+    from the SIMULATOR: ~0 (the second leg's stance lies wholly inside the stride; a stance
+    assembled with the first leg's wrap-around gave 16 here)."""
+    subj, truth = synthetic_subject(OMEGA2, seed=2)
+    other = "LP" if leg == "MP" else "MP"
+    w = {"spatiotemporal": 0.0, "stance_time": 0.0, f"grf.{other}.fy": 0.0, f"grf.{other}.fx": 0.0}
+    subj = dict(subj, model={"cop": "omega2", "symmetric": False}, params=truth["params"].to_dict())
+    res = fit(subj, free=["apex_speed"], starts=1, weights=w, identifiability=False,
+              apex_speed=truth["apex_speed"])
+    assert res.solved, res.message
+    assert res.starts[0].objective < 1e-3
+    assert res.r2()[leg]["fy"] > 0.999

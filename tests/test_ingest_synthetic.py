@@ -2,11 +2,8 @@
 the ingest pipeline gives back its events, COM, stiffness, COP slope and spatio-temporal data."""
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
 import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,10 +11,7 @@ import pytest
 from slipfit.fits.ingest import analyse_table, ingest_table
 from slipfit.fits.io import IngestWarning, build_table
 
-_spec = importlib.util.spec_from_file_location("_slip_synth", Path(__file__).with_name("_slip_synth.py"))
-synth = importlib.util.module_from_spec(_spec)
-sys.modules["_slip_synth"] = synth
-_spec.loader.exec_module(synth)
+import _slip_synth as synth  # registered by conftest.py
 
 
 @pytest.fixture(scope="module", params=[0.0, 0.15], ids=["fixed_pivot", "omega2_mu0.15"])

@@ -1,0 +1,548 @@
+"""Solution maps: where periodic gaits exist over two quantities (thesis Fig. 3.9 as data).
+
+:func:`solution_map` solves the periodic gait of a CASE at every point of a grid over two
+quantities (model parameters such as ``k`` and ``td_angle``, or the case's gait quantity
+``apex_speed``/``energy``), marching outward from the case's own values and warm-starting each
+point from the nearest solved one (build once, solve many:
+:class:`slipfit.ocp.solve.GaitProblem`), and returns a tidy DataFrame, one row per grid point:
+whether a verified periodic gait was found and the chosen outputs (e.g. walking speed, or the
+mean fit error against a subject's targets).  :func:`plot_solution_map` draws it.
+
+"Not solved" means that no verified periodic gait was found from the nearest solved neighbour
+(nor, where there is none next to the point, from a cold start: a forward-simulation guess);
+like the thesis' own search it is evidence, not proof, that none exists there.
+
+All model quantities are non-dimensional (SPEC section 1); SI columns (``<output>_si``) are added
+when the CASE has a ``subject`` scale.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import time
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+from slipfit.models.case import GAIT_QUANTITIES, Case, parse_case
+from slipfit.models.outputs import OUTPUT_KINDS, output_unit
+from slipfit.models.params import PARAM_SPECS, Params
+
+#: Pseudo-output: mean |relative error| (%) of the model's SI outputs over a subject's targets.
+ERROR_OUTPUT = "error"
+
+#: Axis label (mathtext), unit label and display factor of each map quantity.
+AXIS_LABELS: dict[str, tuple[str, str, float]] = {
+    "k": (r"relative leg stiffness $\tilde{k} = k\,l_0/(m g)$", "-", 1.0),
+    "k_nl": (r"Duffing stiffness $\tilde{k}_{nl}$", "-", 1.0),
+    "td_angle": (r"touchdown angle $\theta_{td}$", "deg", 180.0 / math.pi),
+    "d": ("tan-law COP displacement $d$", "$l_0$", 1.0),
+    "n_gamma": (r"tan-law shape $n_\gamma$ ($\gamma = 2\pi/(n_\gamma d)$)", "-", 1.0),
+    "mu": (r"$\Omega_2$ slope $\mu$", "$l_0$/rad", 1.0),
+    "u_td": (r"$\Omega_1$ COP speed at touchdown $u_{td}$", r"$\sqrt{g l_0}$", 1.0),
+    "rho": (r"VBLA ratio $\rho$", "-", 1.0),
+    "apex_speed": ("apex speed $v_a$", r"$\sqrt{g l_0}$", 1.0),
+    "energy": (r"energy $\tilde{E}$", "$m g l_0$", 1.0),
+}
+
+_OUTPUT_LABELS = {"speed": "walking speed", "apex_speed": "apex speed", "stance_time": "stance time",
+                  "step_length": "step length", "step_time": "step time",
+                  "single_support": "single support", "double_support": "double support",
+                  "peak_fy": "peak vertical GRF", "cop_displacement": "COP displacement",
+                  ERROR_OUTPUT: "mean |error| over the targets"}
+
+APEX_COLUMNS = ("leg", "dx", "y", "vx", "cop_progress", "cop_speed", "theta_td")
+#: Status of a grid point not attempted within the time budget.
+SKIPPED = "skipped"
+
+
+# ---------------------------------------------------------------------- axes
+def _split(name: str) -> tuple[str, str | None]:
+    base, _, leg = name.partition(".")
+    return base, (leg or None)
+
+
+def check_axis(case: Case, name: str) -> None:
+    """Raise ValueError unless ``name`` is a quantity the case's model reads.
+
+    Parameters
+    ----------
+    case : Case
+        Parsed CASE.
+    name : str
+        ``"k"`` (both legs), ``"k.LEG"`` (one leg of an asymmetric gait), or the case's gait
+        quantity (``"apex_speed"`` or ``"energy"``).
+    """
+    if name in GAIT_QUANTITIES:
+        if name != case.gait_quantity:
+            raise ValueError(f"map axis {name!r}: the case fixes {case.gait_quantity!r}, not {name!r}")
+        return
+    base, leg = _split(name)
+    if base not in PARAM_SPECS:
+        raise ValueError(f"map axis {name!r} is not a parameter {list(PARAM_SPECS)} or the gait "
+                         f"quantity {case.gait_quantity!r}")
+    if base not in case.config.used_params:
+        raise ValueError(f"map axis {name!r}: model cop={case.config.cop!r}, touchdown="
+                         f"{case.config.touchdown!r} does not use {base!r}")
+    if leg is not None:
+        if leg not in case.config.legs:
+            raise ValueError(f"map axis {name!r}: leg {leg!r} is not one of {list(case.config.legs)}")
+        if case.config.symmetric:
+            raise ValueError(f"map axis {name!r} changes one leg of a symmetric gait; use {base!r}")
+
+
+def case_value(case: Case, name: str) -> float:
+    """The case's own value of map quantity ``name`` (first leg for a both-legs parameter)."""
+    if name in GAIT_QUANTITIES:
+        return float(case.gait_value)
+    base, leg = _split(name)
+    return float(case.params.get(base, leg or case.config.legs[0]))
+
+
+def point_params(case: Case, values: Mapping[str, float]) -> tuple[Params, float]:
+    """Parameters and gait value of one grid point: the case's with ``values`` replaced.
+
+    Returns
+    -------
+    params : Params
+        Validated (ValueError naming ``name.leg`` if a value is outside its range).
+    gait_value : float
+        Apex speed or energy (non-dimensional).
+    """
+    upd: dict[str, dict[str, float]] = {}
+    gv = float(case.gait_value)
+    for name, v in values.items():
+        if name in GAIT_QUANTITIES:
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"map axis {name} = {v!r} must be a positive number")
+            gv = float(v)
+            continue
+        base, leg = _split(name)
+        for lg in ([leg] if leg else case.config.legs):
+            upd.setdefault(base, {})[lg] = float(v)
+    return case.params.replace(upd), gv
+
+
+def default_axes(case: Mapping[str, Any] | Case, n: int = 6, *, span: float = 1.4
+                 ) -> tuple[tuple[str, np.ndarray], tuple[str, np.ndarray]]:
+    """A small grid around the case's own values, as the report draws it.
+
+    x: relative stiffness ``k`` from k/span to k*span (geometric); y: ``td_angle`` from
+    theta/span to theta*span (or ``rho`` +- 0.15 under VBLA touchdown), clipped to the thesis'
+    fit bounds.  Asymmetric gaits vary the first leg (``k.LEG``).
+
+    Parameters
+    ----------
+    case : dict or Case
+    n : int
+        Points per axis.
+    span : float
+        Factor (> 1) of the range around the case's value.
+    """
+    c = case if isinstance(case, Case) else parse_case(_map_case(case))
+    suffix = "" if c.config.symmetric else f".{c.config.legs[0]}"
+    k = case_value(c, "k" + suffix)
+    lo, hi = PARAM_SPECS["k"].fit_bounds
+    xs = np.geomspace(max(lo, k / span), min(hi, k * span), n)
+    if c.config.touchdown == "angle":
+        name = "td_angle" + suffix
+        th = case_value(c, name)
+        lo, hi = PARAM_SPECS["td_angle"].fit_bounds
+        ys = np.linspace(max(lo, th / span), min(hi, th * span), n)
+    else:
+        name = "rho" + suffix
+        r = case_value(c, name)
+        lo, hi = PARAM_SPECS["rho"].fit_bounds
+        ys = np.linspace(max(lo, r - 0.15), min(hi, r + 0.15), n)
+    return ("k" + suffix, xs), (name, ys)
+
+
+def _map_case(case: Mapping[str, Any]) -> dict[str, Any]:
+    """The CASE with no free parameters (every grid point solves for fixed values)."""
+    out = copy.deepcopy(dict(case))
+    out["free"] = [f for f in out.get("free") or [] if f in GAIT_QUANTITIES]
+    return out
+
+
+# ---------------------------------------------------------------------- outputs of a point
+def _point_outputs(res, names: Sequence[str], leg: str, subject) -> dict[str, float]:
+    out: dict[str, float] = {}
+    o = res.gait.outputs()
+    scale = res.case.scale if res.case.scale is not None else (subject.scale if subject else None)
+    o_si = res.gait.outputs_si(scale) if scale is not None else None
+    for name in names:
+        if name == ERROR_OUTPUT:
+            from .metrics import errors_table
+
+            errs = errors_table(o_si, subject.targets, absolute=True, missing="skip")
+            vals = [v for row in errs.values() for v in (row.values() if isinstance(row, dict) else [row])]
+            vals = [v for v in vals if math.isfinite(v)]
+            out[name] = float(np.mean(vals)) if vals else math.nan
+            continue
+        v = o[name]
+        out[name] = float(v[leg] if isinstance(v, dict) else v)
+        if o_si is not None:
+            v = o_si[name]
+            out[f"{name}_si"] = float(v[leg] if isinstance(v, dict) else v)
+    return out
+
+
+def _check_outputs(names: Sequence[str], subject) -> None:
+    for name in names:
+        if name == ERROR_OUTPUT:
+            if subject is None or not subject.targets:
+                raise ValueError(f"output {ERROR_OUTPUT!r} needs a subject with targets")
+        elif name not in OUTPUT_KINDS:
+            raise ValueError(f"output {name!r} is not a gait output {sorted(OUTPUT_KINDS)} or "
+                             f"{ERROR_OUTPUT!r}")
+
+
+def _grid_position(value: float, vals: np.ndarray) -> float:
+    """Fractional grid index of ``value`` among the sorted or unsorted grid ``vals``."""
+    order = np.argsort(vals)
+    return float(np.interp(value, vals[order], order.astype(float))) if vals.size > 1 else 0.0
+
+
+def _serpentine(nx: int, ny: int) -> list[tuple[int, int]]:
+    """Grid indices (i along x, j along y), rows of y in alternating x direction."""
+    order = []
+    for j in range(ny):
+        xs = range(nx) if j % 2 == 0 else range(nx - 1, -1, -1)
+        order.extend((i, j) for i in xs)
+    return order
+
+
+def _outward(nx: int, ny: int, u0: float, v0: float) -> list[tuple[int, int]]:
+    """Grid indices ordered by distance from the grid position (u0, v0) of the seed solution
+    (serpentine order on ties), so that most points have a solved neighbour to warm-start from."""
+    order = _serpentine(nx, ny)
+    rank = {p: k for k, p in enumerate(order)}
+    return sorted(order, key=lambda p: (round(math.hypot(p[0] - u0, p[1] - v0), 9), rank[p]))
+
+
+def _nearest(solved: list[tuple[float, float, Any]], u: float, v: float) -> tuple[Any, float]:
+    """The solved result nearest to grid position (u, v) (latest on ties) and its distance
+    (Chebyshev, in grid steps)."""
+    best, dmin = None, math.inf
+    for su, sv, res in solved:
+        d = max(abs(su - u), abs(sv - v))
+        if d <= dmin + 1e-12:
+            best, dmin = res, d
+    return best, dmin
+
+
+# ---------------------------------------------------------------------- marching
+_ADJACENT = 1.0 + 1e-9
+MAX_WARM = 3
+"""Solved neighbours (within one grid step) a failing point is warm-started from per sweep."""
+
+
+def _attempt(problem, params: Params, gv: float, sources: list, cold: bool) -> tuple[Any, str, int]:
+    """Solve one point from each warm source in turn, then (``cold``) from a cold start.
+    Returns (result, start, number of solves)."""
+    res = None
+    for n, src in enumerate(sources, 1):
+        r = problem.solve(params, gv, warm=src, warm_duals=False)
+        if r.solved:
+            return r, "warm", n
+        res = res or r
+    n = len(sources)
+    if cold or res is None:
+        r = problem.solve(params, gv, homotopy=False)
+        if r.solved or res is None:
+            return r, "cold", n + 1
+        return res, "warm+cold", n + 1
+    return res, "warm", n
+
+
+def _march(problem, grid: Mapping[tuple[int, int], tuple[Params, float]],
+           order: list[tuple[int, int]], solved: dict[tuple[float, float], Any],
+           cold_retry: bool | str, sweeps: int = 2,
+           deadline: float = math.inf) -> dict[tuple[int, int], tuple]:
+    """Solve the grid points in ``order``, warm-starting from solved ones (``solved`` grows).
+
+    The first sweep tries the nearest solved point, or up to :data:`MAX_WARM` solved neighbours
+    within one grid step; later sweeps retry the unsolved points from neighbours solved since.
+    No solve starts after ``deadline`` (``time.perf_counter()`` value); points never tried are
+    left out.  Returns ``{(i, j): (result, start, attempts, wall_s)}``.
+    """
+    tried: dict[tuple[int, int], set] = {p: set() for p in order}
+    out: dict[tuple[int, int], tuple] = {}
+    for sweep in range(sweeps):
+        progress = False
+        for p in order:
+            if p in out and out[p][0].solved:
+                continue
+            if time.perf_counter() > deadline:
+                return out
+            cand = sorted((max(abs(k[0] - p[0]), abs(k[1] - p[1])), -n, k)
+                          for n, k in enumerate(solved) if k not in tried[p])
+            near = [c for c in cand if c[0] <= _ADJACENT][:MAX_WARM]
+            if sweep == 0:
+                near = near or cand[:1]
+                cold = cold_retry is True or (cold_retry == "auto" and not (
+                    cand and cand[0][0] <= _ADJACENT))
+            elif not near:
+                continue
+            else:
+                cold = False
+            tp = time.perf_counter()
+            res, start, n = _attempt(problem, *grid[p], [solved[c[2]] for c in near], cold)
+            tried[p].update(c[2] for c in near)
+            _, _, n0, w0 = out.get(p, (None, None, 0, 0.0))
+            out[p] = (res, start, n0 + n, w0 + time.perf_counter() - tp)
+            if res.solved:
+                solved[(float(p[0]), float(p[1]))] = res
+                progress = True
+        if not progress:
+            break
+    return out
+
+
+# ---------------------------------------------------------------------- the map
+def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None = None,
+                 y: tuple[str, Sequence[float]] | None = None,
+                 output: str | Sequence[str] = "speed", *, subject: Any = None,
+                 leg: str | None = None, options: Mapping[str, Any] | None = None,
+                 cold_retry: bool | str = "auto", time_budget_s: float | None = None) -> pd.DataFrame:
+    """Solve the periodic gait at every grid point over two quantities (thesis Fig. 3.9).
+
+    Parameters
+    ----------
+    case : dict
+        SPEC section 9 CASE (e.g. :func:`slipfit.ocp.cases.geyer_2006_case`, or
+        :func:`case_from_fit`).  Its ``free`` parameters are fixed at their values: every point
+        is a periodic gait of fixed parameters (an asymmetric moving-COP gait still frees its
+        gait quantity, see :class:`~slipfit.ocp.solve.GaitProblem`).
+    x, y : (name, values)
+        Map quantities and their grid values: a parameter (``"k"``, ``"td_angle"``, ``"d"``,
+        ...; ``"k.LEG"`` for one leg of an asymmetric gait; non-dimensional, angles in rad) or
+        the case's gait quantity (``"apex_speed"``/``"energy"``).  Default: :func:`default_axes`.
+    output : str or sequence of str
+        Gait outputs to report per point (SPEC section 6, non-dimensional; per-leg outputs for
+        ``leg``), and/or ``"error"``: the mean |relative error| (%) of the SI outputs over
+        ``subject``'s targets.
+    subject : Subject or dict, optional
+        Needed for ``"error"``; its scale also gives the SI columns when the case has none.
+    leg : str, optional
+        Leg of per-leg outputs (default the first leg).
+    options : dict, optional
+        :class:`slipfit.ocp.solve.SolveOptions` fields.
+    cold_retry : bool or "auto"
+        Re-solve a point that fails from its warm start from a cold start (forward-simulation
+        guess, no homotopy): always (True), never (False), or only when no solved point lies within
+        one grid step ("auto", the default: a point next to a solved one that fails from it is
+        taken as outside the region of periodic gaits, which saves most of the time of a map).
+    time_budget_s : float, optional
+        Start no solve after this many seconds (wall time); points not reached get status
+        ``"skipped"``.  Each solve takes ~0.05 s (symmetric fixed pivot) to seconds
+        (asymmetric moving-COP gaits).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per grid point: ``i``, ``j`` (grid indices), the two quantities (named as given),
+        ``status`` (a solve status, or ``"skipped"``), ``solved`` (bool: verified periodic
+        gait), ``message``, every output
+        (non-dimensional; ``<output>_si`` in SI when a scale is known; NaN where not solved),
+        ``apex_<field>`` (the periodic apex state: leg, dx, y, vx, cop_progress, cop_speed,
+        theta_td), ``gait_value`` (apex speed or energy solved for), ``params`` (dict, the point's
+        parameters), ``start`` (``"warm"``, ``"cold"``, or ``"warm+cold"`` when both failed),
+        ``attempts`` (solves tried), ``iterations``, ``wall_s``.
+        ``df.attrs`` holds ``x``, ``y``, ``outputs``, ``leg``, ``units`` (per output, non-dim and
+        SI), ``case_point`` (the case's own (x, y)) and ``wall_s``.
+    """
+    from slipfit.ocp.solve import GaitProblem
+
+    from .subject import Subject
+
+    t0 = time.perf_counter()
+    mc = _map_case(case)
+    c = parse_case(mc)
+    if c.gait_quantity is None:
+        raise ValueError("the CASE needs apex_speed or energy for a solution map")
+    if subject is not None and not isinstance(subject, Subject):
+        subject = Subject.from_dict(subject)
+    if x is None or y is None:
+        dx, dy = default_axes(c)
+        x, y = x or dx, y or dy
+    (xn, xv), (yn, yv) = x, y
+    xv, yv = np.asarray(xv, dtype=float).ravel(), np.asarray(yv, dtype=float).ravel()
+    if xn == yn:
+        raise ValueError(f"the two map axes are both {xn!r}")
+    for name, vals in ((xn, xv), (yn, yv)):
+        check_axis(c, name)
+        if vals.size == 0 or not np.all(np.isfinite(vals)):
+            raise ValueError(f"map axis {name!r} needs finite values, got {vals.tolist()}")
+    names = [output] if isinstance(output, str) else list(output)
+    _check_outputs(names, subject)
+    leg = leg or c.config.legs[0]
+    if leg not in c.config.legs:
+        raise ValueError(f"leg {leg!r} is not one of {list(c.config.legs)}")
+    grid = {(i, j): point_params(c, {xn: xv[i], yn: yv[j]})
+            for j in range(yv.size) for i in range(xv.size)}  # validates every point first
+
+    problem = GaitProblem(mc, options=options)
+    x0, y0 = case_value(c, xn), case_value(c, yn)
+    u0, v0 = _grid_position(x0, xv), _grid_position(y0, yv)
+    seed = problem.solve()
+    solved: dict[tuple[float, float], Any] = {(u0, v0): seed} if seed.solved else {}
+    order = _outward(xv.size, yv.size, u0, v0)
+    deadline = t0 + time_budget_s if time_budget_s is not None else math.inf
+    results = _march(problem, grid, order, solved, cold_retry, deadline=deadline)
+    rows = []
+    for (i, j) in order:
+        if (i, j) not in results:
+            rows.append({"i": i, "j": j, xn: float(xv[i]), yn: float(yv[j]), "status": SKIPPED,
+                         "solved": False, "gait_value": grid[(i, j)][1],
+                         "message": f"not attempted: time budget of {time_budget_s:g} s spent",
+                         "params": grid[(i, j)][0].to_dict(), "attempts": 0, "wall_s": 0.0})
+            continue
+        res, start, attempts, wall = results[(i, j)]
+        row: dict[str, Any] = {"i": i, "j": j, xn: float(xv[i]), yn: float(yv[j]),
+                               "status": res.status, "solved": bool(res.solved),
+                               "message": res.message}
+        gv = grid[(i, j)][1]
+        apex: dict[str, Any] = {}
+        if res.solved:
+            row.update(_point_outputs(res, names, leg, subject))
+            apex = res.apex.to_dict()
+            gv = res.apex.vx if c.gait_quantity == "apex_speed" else gv
+        row.update({f"apex_{k}": apex.get(k) for k in APEX_COLUMNS})
+        row.update({"gait_value": gv, "params": res.params.to_dict(), "start": start,
+                    "attempts": attempts, "iterations": res.iterations, "wall_s": wall})
+        rows.append(row)
+    df = pd.DataFrame(rows).sort_values(["j", "i"], kind="stable").reset_index(drop=True)
+    for name in names:  # columns exist even when no point solved
+        if name not in df:
+            df[name] = math.nan
+    scale = c.scale if c.scale is not None else (subject.scale if subject else None)
+    units = {n: {"nondim": "%" if n == ERROR_OUTPUT else output_unit(n, False),
+                 "si": "%" if n == ERROR_OUTPUT else (output_unit(n, True) if scale else None)}
+             for n in names}
+    df.attrs.update({"x": xn, "y": yn, "outputs": names, "leg": leg, "units": units,
+                     "case_point": (x0, y0), "gait_quantity": c.gait_quantity,
+                     "gait_free": bool(problem.gait_free),
+                     "model": c.config.to_dict(), "wall_s": time.perf_counter() - t0})
+    return df
+
+
+def case_from_fit(fit: Mapping[str, Any]) -> dict[str, Any]:
+    """The CASE of a stored fit (``FitResult.to_dict()``): its model, fitted parameters, fitted
+    apex speed and apex state, and the subject's scale.  Raises ValueError for a failed fit."""
+    if fit.get("params") is None or fit.get("apex") is None:
+        raise ValueError(f"fit {fit.get('subject_id')!r} has no solution (status "
+                         f"{fit.get('status')!r}): no case for a solution map")
+    case: dict[str, Any] = {"model": copy.deepcopy(fit["model"]), "params": copy.deepcopy(fit["params"]),
+                            "apex_speed": float(fit["apex"]["vx"]), "apex": copy.deepcopy(fit["apex"])}
+    subj = fit.get("subject") or {}
+    if subj.get("mass_kg") and subj.get("leg_length_m"):
+        case["subject"] = {"mass_kg": subj["mass_kg"], "leg_length_m": subj["leg_length_m"]}
+    return case
+
+
+# ---------------------------------------------------------------------- plot
+def _is_geometric(v: np.ndarray) -> bool:
+    """Positive values with a constant ratio (a log-spaced grid)."""
+    return bool(np.all(v > 0) and np.allclose(np.diff(np.log(v)), np.log(v[1] / v[0]), rtol=1e-6))
+
+
+def _edges(v: np.ndarray) -> np.ndarray:
+    """Cell edges around grid values (midpoints; geometric for geometric grids)."""
+    if v.size == 1:
+        return np.array([v[0] * 0.95, v[0] * 1.05]) if v[0] else np.array([-0.5, 0.5])
+    geo = _is_geometric(v)
+    w = np.log(v) if geo else v
+    mid = (w[1:] + w[:-1]) / 2
+    e = np.concatenate([[w[0] - (mid[0] - w[0])], mid, [w[-1] + (w[-1] - mid[-1])]])
+    return np.exp(e) if geo else e
+
+
+def axis_label(name: str) -> tuple[str, float]:
+    """Axis label with unit, and the display factor (rad -> deg) of map quantity ``name``."""
+    base, leg = _split(name)
+    text, unit, f = AXIS_LABELS.get(base, (base, "-", 1.0))
+    return f"{text}{' of leg ' + leg if leg else ''} [{unit}]", f
+
+
+def output_label(name: str, df: pd.DataFrame) -> tuple[str, str]:
+    """Colour-bar label and the column to draw (SI where available) of ``name``."""
+    units = df.attrs.get("units", {}).get(name, {})
+    col = f"{name}_si" if f"{name}_si" in df and units.get("si") else name
+    unit = units.get("si") if col.endswith("_si") else units.get("nondim", "")
+    text = _OUTPUT_LABELS.get(name, name.replace("_", " "))
+    per_leg = name in OUTPUT_KINDS and OUTPUT_KINDS[name][1]
+    if per_leg:
+        text += f" ({df.attrs.get('leg')})"
+    return f"{text} [{unit}]", col
+
+
+def plot_solution_map(df: pd.DataFrame, path: str | Path | None = None, *,
+                      outputs: Sequence[str] | None = None, title: str | None = None):
+    """Draw a :func:`solution_map` DataFrame: one panel per output, cells coloured by the output
+    where a periodic gait was found, grey crosses where none was, a star at the case's own point.
+
+    Returns the saved path (``path`` given) or the Figure.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    from .plots import _save
+
+    xn, yn = df.attrs["x"], df.attrs["y"]
+    outputs = list(outputs or df.attrs.get("outputs", ["speed"]))
+    xv = np.sort(df[xn].unique())
+    yv = np.sort(df[yn].unique())
+    xl, xf = axis_label(xn)
+    yl, yf = axis_label(yn)
+    fig, axes = plt.subplots(1, len(outputs), figsize=(5.6 * len(outputs), 4.6), squeeze=False)
+    for ax, name in zip(axes[0], outputs):
+        label, col = output_label(name, df)
+        Z = np.full((yv.size, xv.size), np.nan)
+        for _, r in df.iterrows():
+            if r["solved"]:
+                Z[np.searchsorted(yv, r[yn]), np.searchsorted(xv, r[xn])] = r[col]
+        ax.set_facecolor("0.88")
+        cmap = "viridis" if name != ERROR_OUTPUT else "YlOrRd"
+        if np.isfinite(Z).any():
+            m = ax.pcolormesh(_edges(xv) * xf, _edges(yv) * yf, Z, cmap=cmap, shading="flat")
+            fig.colorbar(m, ax=ax, label=label)
+            for (jj, ii), z in np.ndenumerate(Z):
+                if np.isfinite(z):
+                    dark = (m.norm(z) < 0.6) if name != ERROR_OUTPUT else (m.norm(z) > 0.7)
+                    ax.text(xv[ii] * xf, yv[jj] * yf, f"{z:.3g}", ha="center", va="center",
+                            fontsize=7, color="w" if dark else "k")
+        bad = df[~df["solved"] & (df["status"] != SKIPPED)]
+        ax.plot(bad[xn] * xf, bad[yn] * yf, "x", color="0.35", ms=9, mew=1.5, ls="none")
+        skip = df[df["status"] == SKIPPED]
+        ax.plot(skip[xn] * xf, skip[yn] * yf, "o", mfc="none", color="0.35", ms=8, ls="none")
+        cx, cy = df.attrs.get("case_point", (None, None))
+        if cx is not None:
+            ax.plot(cx * xf, cy * yf, "*", color="red", ms=14, mec="k")
+        if xv.size > 2 and _is_geometric(xv):
+            ax.set_xscale("log")
+            ax.minorticks_off()
+        ax.set_xticks(xv * xf, [f"{v * xf:.3g}" for v in xv])
+        ax.set_yticks(yv * yf, [f"{v * yf:.3g}" for v in yv])
+        ax.set_xlim(_edges(xv)[[0, -1]] * xf)
+        ax.set_ylim(_edges(yv)[[0, -1]] * yf)
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.set_title(label.split(" [")[0])
+    handles = [Line2D([], [], marker="x", color="0.35", mew=1.5, ls="none",
+                      label="no periodic gait found"),
+               Line2D([], [], marker="*", color="red", mec="k", ms=12, ls="none",
+                      label="case / fitted values")]
+    if (df["status"] == SKIPPED).any():
+        handles.insert(1, Line2D([], [], marker="o", mfc="none", color="0.35", ls="none",
+                                 label="not attempted (time budget)"))
+    n_ok = int(df["solved"].sum())
+    gq = str(df.attrs.get("gait_quantity", "gait value")).replace("_", " ")
+    how = f"{gq} free, kept closest to the case's" if df.attrs.get("gait_free") else f"{gq} fixed"
+    fig.suptitle((title + ": " if title else "") + f"periodic gaits at {n_ok}/{len(df)} grid "
+                 f"points ({how})", fontsize=10)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    return _save(fig, path)

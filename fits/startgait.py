@@ -1,0 +1,159 @@
+"""Where a fit's first trajectory comes from: a template gait and a target continuation.
+
+A subject's measured values (touchdown angles, speed) often admit no walking gait of the model at
+all (the stroke table's steps exceed the fixed-pivot reach, see the data README), so a forward
+simulation from them has nothing to offer IPOPT.  Instead:
+
+1. **Template gait**: a periodic gait with the subject's laws and fixed parameters and easy
+   values of the free ones (:data:`TEMPLATE_VALUES`; k~ 20, theta_td 20 deg, a gently moving COP),
+   solved once per structure and process by :class:`slipfit.ocp.solve.GaitProblem` (with its
+   homotopy fallback) and cached.
+2. **Target continuation**: the fit NLP is solved with the data replaced by a blend of the
+   template's own outputs and curves (s = 0: the template is the optimum) and the subject's
+   (s = 1), s marched from 0 to 1 with warm starts, halving the step on failure.  Targets blend
+   geometrically (they are positive), curve coefficients and stance times linearly.  Every step
+   is a solve of the same built NLP with new NLP parameter values, verified by re-simulation
+   (a point whose re-simulation disagrees is not a safe base for the next step).
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+from slipfit.models.params import ModelConfig, Params
+from slipfit.ocp.solve import GaitProblem, GaitResult
+
+from .objective import FitObjective, curve_coefficients
+
+#: Free parameters' values of the template gait (non-dimensional).
+TEMPLATE_VALUES: dict[str, float] = {"k": 20.0, "td_angle": 0.35, "mu": 0.0, "d": 0.1,
+                                     "n_gamma": 4.0, "u_td": 0.0, "rho": 0.3}
+TEMPLATE_APEX_SPEED = 0.35
+
+WARM_DUALS = False
+
+_TEMPLATES: dict[tuple, GaitResult | None] = {}
+
+
+def _key(config: ModelConfig, params: Params, va: float) -> tuple:
+    vals = tuple(sorted((n, tuple(sorted(d.items()))) for n, d in params.values.items()))
+    return (config, vals, round(va, 12))
+
+
+def template_params(base: Params, free_names: Sequence[str]) -> Params:
+    """``base`` with every free parameter name set to its :data:`TEMPLATE_VALUES` entry."""
+    upd = {n: {leg: TEMPLATE_VALUES[n] for leg in base.legs} for n in set(free_names)
+           if n in TEMPLATE_VALUES}
+    return base.replace(upd)
+
+
+def template_gait(config: ModelConfig, params: Params, apex_speed: float) -> GaitResult | None:
+    """The solved, verified periodic gait of ``config`` at ``params`` and ``apex_speed`` (cached
+    per process), or None when even the homotopy fails."""
+    key = _key(config, params, apex_speed)
+    if key not in _TEMPLATES:
+        case = {"model": config.to_dict(), "params": params.to_dict(), "apex_speed": apex_speed}
+        res = GaitProblem(case).solve()
+        _TEMPLATES[key] = res if res.solved else None
+        if len(_TEMPLATES) > 32:
+            _TEMPLATES.pop(next(iter(_TEMPLATES)))
+    return _TEMPLATES[key]
+
+
+def gait_hook_values(objective: FitObjective, gait) -> dict[str, Any]:
+    """The objective's hook values with the DATA replaced by ``gait``'s own outputs and curves
+    (the template is then an optimum of the fit NLP)."""
+    hv = objective.hook_values()
+    out = gait.outputs()
+    if objective.target_keys:
+        vals = []
+        for (name, leg), data in zip(objective.target_keys, objective.target_values):
+            v = out.get(name)
+            v = v.get(leg) if isinstance(v, dict) else v
+            vals.append(float(v) if v is not None and v * data > 0 else float(data))
+        hv["fit:targets"] = np.array(vals)
+    cache = {}
+    for leg, kf in objective.curves:
+        if leg not in cache:
+            cache[leg] = gait.grf(leg)
+        df = cache[leg]
+        t = df["t"].to_numpy()
+        col = {"grf:fy": "fy", "grf:fx": "fx", "power:p": "power", "power:p_vertical": "power_y"}[kf]
+        hv[f"fit:coef:{leg}:{kf}"] = curve_coefficients(t / t[-1], df[col].to_numpy(), objective.n_sine)
+    for leg in objective.stance_legs:
+        hv[f"fit:stance:{leg}"] = [float(out["stance_time"][leg]), objective.stance_weights[leg]]
+    return hv
+
+
+def blend_hook_values(h0: dict[str, Any], h1: dict[str, Any], s: float) -> dict[str, Any]:
+    """Hook values at continuation parameter ``s`` (0: ``h0``, 1: ``h1``)."""
+    out = {}
+    for k, v1 in h1.items():
+        a, b = np.asarray(h0[k], float), np.asarray(v1, float)
+        if k == "fit:targets":
+            out[k] = np.where(a * b > 0, np.sign(b) * np.abs(a) ** (1 - s) * np.abs(b) ** s,
+                              (1 - s) * a + s * b)
+        elif k.startswith("fit:stance:"):
+            out[k] = [(1 - s) * a[0] + s * b[0], b[1]]
+        else:
+            out[k] = (1 - s) * a + s * b
+    return out
+
+
+def continuation_solve(problem: GaitProblem, objective: FitObjective, params: Params,
+                       gait_value: float, template: GaitResult, *, min_step: float = 1 / 32,
+                       max_solves: int = 20) -> tuple[GaitResult | None, str]:
+    """Solve the fit NLP from ``template`` by target continuation (see the module docstring).
+
+    ``params`` are the template's parameters (fixed ones the subject's); returns the solved
+    result at s = 1 (or None) and a one-line report."""
+    h1 = objective.hook_values()
+    h0 = gait_hook_values(objective, template.gait)
+    cur = problem.solve(params, gait_value, guess_gait=template.gait, hook_values=h0, homotopy=False)
+    if not cur.solved:
+        return None, f"template gait as the fit's start: {cur.status}: {cur.message}"
+    s, step, n = 0.0, 1.0, 1
+    while s < 1.0 and n < max_solves:
+        nxt = min(1.0, s + step)
+        va = float(cur.apex.vx) if problem.gait_free or "apex_speed" in problem.case.free else gait_value
+        res = problem.solve(cur.params, va, warm=cur, warm_duals=WARM_DUALS,
+                            hook_values=blend_hook_values(h0, h1, nxt))
+        n += 1
+        if res.solved:
+            s, cur = nxt, res
+            step = min(2 * step, 1.0)
+        else:
+            step /= 2
+            if step < min_step:
+                return None, (f"target continuation stalled at s = {s:.3g} (step {2 * step:.3g}): "
+                              f"{res.status}: {res.message}")
+    if s < 1.0:
+        return None, f"target continuation: {n} solves reached s = {s:.3g} only"
+    return cur, f"template gait + target continuation ({n} solves)"
+
+
+def first_start(problem: GaitProblem, objective: FitObjective, base: Params,
+                free_names: Sequence[str], gait_default: float, apex_free: bool
+                ) -> tuple[GaitResult | None, Params, float, str]:
+    """The fit's first solved trajectory: template gait, then target continuation.
+
+    Returns ``(result or None, template params, template apex speed, report)``."""
+    config = problem.case.config
+    tp = template_params(base, free_names)
+    reports = []
+    for va in ([TEMPLATE_APEX_SPEED, gait_default] if apex_free else [gait_default]):
+        if not (va > 0 and math.isfinite(va)):
+            continue
+        tmpl = template_gait(config, tp, va)
+        if tmpl is None:
+            reports.append(f"no template gait at apex speed {va:.3g}")
+            continue
+        res, rep = continuation_solve(problem, objective, tmpl.params, float(tmpl.apex.vx), tmpl)
+        if res is not None:
+            return res, tp, va, rep
+        reports.append(rep)
+        if not apex_free or abs(va - gait_default) < 1e-12:
+            break
+    return None, tp, gait_default, "; ".join(reports)

@@ -1,0 +1,290 @@
+"""On-disk store of a cohort batch: one folder, one JSON per fit, one results table.
+
+Layout of an output folder ``DIR``::
+
+    DIR/config.json                          batch configuration (see :meth:`CohortStore.write_config`)
+    DIR/fits/<subject_id>__<variant>.json    one fit: FitResult.to_dict() + "subject", "model_variant",
+                                             "fit_options", "batch"
+    DIR/results.csv                          one row per (subject, variant), rebuilt from the JSONs
+    DIR/log.jsonl                            one line per finished fit: {"run", "subject_id",
+                                             "model", "status", "wall_s", "finished"}
+
+Every file is written atomically (a temporary file in the same folder, then :func:`os.replace`), so an
+interrupted batch leaves only complete files.  JSON is strict: NaN and infinities are written as
+``null`` (:mod:`slipfit.models.jsonio`).
+
+Columns of ``results.csv`` (:func:`fit_row`): ``subject_id``, ``model`` (the variant name), ``status``
+(solved | failed | timeout | error), ``reason``, ``wall_s`` (s, the whole fit), ``fit_objective``,
+``n_starts``, ``n_solved``; ``param.<name>.<leg>`` (non-dimensional: k~ = k l0/(m g), angles in rad,
+lengths per l0, speeds per sqrt(g l0)) and ``param_si.<name>.<leg>`` (units in
+:data:`PARAM_SI_UNITS`), ``param.apex_speed`` / ``param_si.apex_speed`` (m/s);
+``speed_model_mps`` (walking speed of the fitted gait), ``speed_table_mps`` (the subject's
+``speed_mps``), ``apex_speed_table_mps`` (Table 4.1, stroke subjects); ``err.<output>.<leg>``
+(|relative error| in %, SPEC section 7); ``err_sim_sum_pct`` (the sum of the six spatio-temporal
+errors); ``sym.<output>.model|data|ratio`` (MP/LP symmetry ratios, Table 4.7).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import re
+import uuid
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import pandas as pd
+
+#: Statuses a stored fit can have; FINAL ones are skipped by a rerun, the others are refit.
+STATUSES = ("solved", "failed", "timeout", "error")
+FINAL_STATUSES = ("solved", "failed")
+
+#: SI unit of each fitted parameter's ``param_si.*`` column.
+PARAM_SI_UNITS = {"k": "N/m", "k_nl": "N/m^3", "td_angle": "rad", "d": "m", "n_gamma": "1",
+                  "mu": "m/rad", "u_td": "m/s", "rho": "1", "apex_speed": "m/s"}
+
+FRONT_COLUMNS = ("subject_id", "model", "status", "reason", "wall_s", "fit_objective", "n_starts",
+                 "n_solved", "speed_model_mps", "speed_table_mps", "apex_speed_table_mps",
+                 "err_sim_sum_pct")
+
+_SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
+
+
+def safe_name(text: str) -> str:
+    """``text`` with every run of characters outside ``[A-Za-z0-9_.-]`` replaced by ``_``."""
+    out = _SAFE.sub("_", str(text)).strip(".")
+    return out or "_"
+
+
+def now_iso() -> str:
+    """The current UTC time, ISO 8601 to the second."""
+    return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat()
+
+
+# ---------------------------------------------------------------------- atomic writes
+def _atomic(path: Path, write) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # a unique name in the same folder (so os.replace is atomic), created with the umask's mode
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def write_json_atomic(path: str | Path, obj: Any) -> None:
+    """Write ``obj`` as strict JSON (NaN/inf as null, NumPy values as Python ones), atomically."""
+    from slipfit.models.jsonio import write_json  # the project's one strict-JSON writer
+
+    _atomic(Path(path), lambda tmp: write_json(tmp, obj))
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically."""
+    _atomic(Path(path), lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+
+
+def read_json_strict(path: str | Path) -> Any:
+    """Read a JSON file, refusing NaN/Infinity (raises ValueError)."""
+    def bad(token: str) -> Any:
+        raise ValueError(f"{path}: non-strict JSON constant {token}")
+
+    return json.loads(Path(path).read_text(encoding="utf-8"), parse_constant=bad)
+
+
+# ---------------------------------------------------------------------- one row per fit
+def _finite_or_none(v: Any) -> float | None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    return float(v) if math.isfinite(float(v)) else None
+
+
+def _param_columns(doc: Mapping[str, Any]) -> dict[str, Any]:
+    row: dict[str, Any] = {}
+    si = doc.get("params_si") or {}
+    nd = doc.get("params") or {}
+    for name, entry in si.items():
+        if name == "apex_speed":
+            continue
+        if name == "k_nl" and not any(v for leg, v in entry.items() if leg != "unit"):
+            continue  # the linear spring: k_nl = 0 is not a fitted parameter
+        for leg, v in entry.items():
+            if leg == "unit":
+                continue
+            raw = nd.get(name)
+            row[f"param.{name}.{leg}"] = _finite_or_none(raw.get(leg) if isinstance(raw, Mapping) else raw)
+            row[f"param_si.{name}.{leg}"] = _finite_or_none(v)
+    if "apex_speed" in si:
+        row["param_si.apex_speed"] = _finite_or_none(si["apex_speed"].get("value"))
+        apex = doc.get("apex") or {}
+        row["param.apex_speed"] = _finite_or_none(apex.get("vx"))
+    return row
+
+
+def fit_row(doc: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``results.csv`` row of one stored fit document (see the module docstring)."""
+    subject = doc.get("subject") or {}
+    prov = subject.get("provenance") or {}
+    batch = doc.get("batch") or {}
+    stats = doc.get("fit_solver") or {}
+    out_si = doc.get("outputs_si") or {}
+    row: dict[str, Any] = {
+        "subject_id": doc.get("subject_id", subject.get("id")),
+        "model": doc.get("model_variant"),
+        "status": doc.get("status"),
+        "reason": doc.get("message"),
+        "wall_s": _finite_or_none(batch.get("wall_s")),
+        "fit_objective": _finite_or_none(doc.get("fit_objective")),
+        "n_starts": stats.get("n_starts"),
+        "n_solved": stats.get("n_solved"),
+        "speed_model_mps": _finite_or_none(out_si.get("speed")),
+        "speed_table_mps": _finite_or_none(subject.get("speed_mps")),
+        "apex_speed_table_mps": _finite_or_none(prov.get("apex_speed_mps_table_4_1")),
+        "err_sim_sum_pct": _finite_or_none((doc.get("err_sim") or {}).get("sum_pct")),
+    }
+    row.update(_param_columns(doc))
+    for name, entry in (doc.get("errors_pct") or {}).items():
+        if isinstance(entry, Mapping):
+            for leg, v in entry.items():
+                row[f"err.{name}.{leg}"] = _finite_or_none(v)
+        else:
+            row[f"err.{name}"] = _finite_or_none(entry)
+    for name, entry in (doc.get("symmetry") or {}).items():
+        for part in ("model", "data", "ratio"):
+            row[f"sym.{name}.{part}"] = _finite_or_none(entry.get(part))
+    return row
+
+
+def results_frame(rows: Iterable[Mapping[str, Any]], subject_order: Sequence[str] = (),
+                  model_order: Sequence[str] = ()) -> pd.DataFrame:
+    """Rows as a DataFrame: front columns first, the others sorted; rows ordered by subject then
+    model (given orders first, the rest alphabetically)."""
+    rows = list(rows)
+    cols = list(FRONT_COLUMNS)
+    extra = sorted({k for r in rows for k in r} - set(cols))
+    df = pd.DataFrame(rows, columns=cols + extra)
+    if df.empty:
+        return df
+    s_rank = {s: i for i, s in enumerate(subject_order)}
+    m_rank = {m: i for i, m in enumerate(model_order)}
+    key = [(s_rank.get(s, len(s_rank)), str(s), m_rank.get(m, len(m_rank)), str(m))
+           for s, m in zip(df.subject_id, df.model)]
+    order = sorted(range(len(key)), key=lambda i: key[i])
+    return df.iloc[order].reset_index(drop=True)
+
+
+# ---------------------------------------------------------------------- the store
+class CohortStore:
+    """The output folder of a cohort batch (see the module docstring).
+
+    Parameters
+    ----------
+    root : path
+        The folder; created (with ``fits/``) on first write.
+    """
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        self.fits_dir = self.root / "fits"
+        self.config_path = self.root / "config.json"
+        self.results_path = self.root / "results.csv"
+        self.log_path = self.root / "log.jsonl"
+
+    # -- paths
+    def fit_path(self, subject_id: str, model: str) -> Path:
+        """``DIR/fits/<subject_id>__<model>.json`` (characters unsafe in a file name become ``_``)."""
+        return self.fits_dir / f"{safe_name(subject_id)}__{safe_name(model)}.json"
+
+    # -- config
+    def read_config(self) -> dict[str, Any] | None:
+        """The stored configuration, or None when there is none (or it is unreadable)."""
+        try:
+            return read_json_strict(self.config_path)
+        except (OSError, ValueError):
+            return None
+
+    def write_config(self, config: Mapping[str, Any]) -> None:
+        """Write ``config.json`` atomically."""
+        write_json_atomic(self.config_path, dict(config))
+
+    # -- fits
+    def read_fit(self, subject_id: str, model: str) -> dict[str, Any] | None:
+        """A stored fit document, or None when absent or unreadable (a refit then replaces it)."""
+        try:
+            return read_json_strict(self.fit_path(subject_id, model))
+        except (OSError, ValueError):
+            return None
+
+    def write_fit(self, doc: Mapping[str, Any]) -> Path:
+        """Store one fit document (needs ``subject_id`` and ``model_variant``); returns its path."""
+        path = self.fit_path(doc["subject_id"], doc["model_variant"])
+        write_json_atomic(path, dict(doc))
+        return path
+
+    def is_done(self, subject_id: str, model: str, fit_options: Mapping[str, Any] | None = None) -> bool:
+        """Whether a final fit of (subject, model) is stored, with these fit options if given."""
+        doc = self.read_fit(subject_id, model)
+        if doc is None or doc.get("status") not in FINAL_STATUSES:
+            return False
+        if fit_options is None:
+            return True
+        return _normal(doc.get("fit_options")) == _normal(fit_options)
+
+    def fits(self) -> list[dict[str, Any]]:
+        """Every readable stored fit document (file name order)."""
+        if not self.fits_dir.is_dir():
+            return []
+        out = []
+        for p in sorted(self.fits_dir.glob("*.json")):
+            try:
+                out.append(read_json_strict(p))
+            except (OSError, ValueError):
+                continue
+        return out
+
+    # -- results table
+    def write_results(self, rows: Iterable[Mapping[str, Any]] | None = None, subject_order: Sequence[str] = (),
+                      model_order: Sequence[str] = ()) -> pd.DataFrame:
+        """Write ``results.csv`` (atomically) from ``rows`` (:func:`fit_row` dicts), by default
+        rebuilt from every stored fit; returns the table."""
+        if rows is None:
+            rows = [fit_row(d) for d in self.fits()]
+        df = results_frame(rows, subject_order, model_order)
+        write_text_atomic(self.results_path, df.to_csv(index=False))
+        return df
+
+    def read_results(self) -> pd.DataFrame:
+        """``results.csv`` as a DataFrame (subject ids as text)."""
+        return pd.read_csv(self.results_path, dtype={"subject_id": str, "model": str})
+
+    # -- log
+    def append_log(self, entry: Mapping[str, Any]) -> None:
+        """Append one line to ``log.jsonl`` (flushed and synced)."""
+        self.root.mkdir(parents=True, exist_ok=True)
+        with open(self.log_path, "a", encoding="utf-8") as fh:
+            fh.write(json.dumps(dict(entry), allow_nan=False) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    def read_log(self) -> list[dict[str, Any]]:
+        """The log's entries (a torn last line, from a kill mid-write, is skipped)."""
+        if not self.log_path.is_file():
+            return []
+        out = []
+        for line in self.log_path.read_text(encoding="utf-8").splitlines():
+            try:
+                out.append(json.loads(line))
+            except ValueError:
+                continue
+        return out
+
+
+def _normal(obj: Any) -> Any:
+    """JSON-normalised copy (tuples to lists, keys to text) for comparing options."""
+    return json.loads(json.dumps(obj, sort_keys=True, default=str))
