@@ -262,11 +262,24 @@ def _terminate_pool(ex: ProcessPoolExecutor) -> None:
         p.join(timeout=5)
 
 
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def _pool(tasks: Sequence[FitTask], workers: int) -> Iterator[dict[str, Any]]:
+    # One BLAS/OpenMP thread per worker (the workers are the parallelism; IPOPT's linear algebra
+    # spawning threads on top oversubscribes the cores).  Spawned workers inherit the environment
+    # when they start (at the first submit), before they import CasADi; the parent's is restored.
+    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
+    os.environ.update({v: "1" for v in _THREAD_VARS if saved[v] is None})
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
     clean = False
     try:
-        futures = {ex.submit(run_one, t): t for t in tasks}
+        try:
+            futures = {ex.submit(run_one, t): t for t in tasks}
+        finally:
+            for v, val in saved.items():
+                if val is None:
+                    os.environ.pop(v, None)
         for fut in as_completed(futures):
             task = futures[fut]
             try:

@@ -137,3 +137,88 @@ def locate_com_with_leg_length(X, Y, loads, td_points, l0: float):
             break
     res = (A @ np.array([cx, cy]) - r) / fmag
     return cx, cy, float(np.sqrt(np.mean(res**2)))
+
+
+# ----------------------------------------------------------------------------------------------
+# Absolute COM position from pelvis markers (SLIP COM ~ pelvis centre)
+import re as _re
+
+_SIDE = r"(?:r|l|right|left)?"
+_PELVIS_PATTERNS = {
+    "asis": _re.compile(rf"^{_SIDE}asis?{_SIDE}$"),
+    "psis": _re.compile(rf"^{_SIDE}psis?{_SIDE}$"),
+    "sacrum": _re.compile(r"^v?(?:sacr(?:al|um)?|s2)$"),
+}
+
+
+def _norm(name: str) -> str:
+    return _re.sub(r"[^a-z0-9]", "", str(name).lower())
+
+
+def pelvis_marker_names(available, source: str = "markers") -> list[str]:
+    """The pelvis markers among ``available`` (names matched case-insensitively, punctuation
+    ignored: R.ASIS/RASI/LASI, R.PSIS/RPSI, Sacral/SACR/V.Sacral/S2): the ASIS markers plus the
+    PSIS markers, or the sacral marker(s) when no PSIS is present.  ValueError naming ``source``
+    and the markers found when there is no ASIS, PSIS or sacral marker."""
+    avail = list(available)
+    groups = {k: [n for n in avail if p.match(_norm(n))] for k, p in _PELVIS_PATTERNS.items()}
+    back = groups["psis"] or groups["sacrum"]
+    names = groups["asis"] + back
+    if not names:
+        raise ValueError(f"{source}: no pelvis marker (ASIS/PSIS/sacrum, e.g. R.ASIS, LASI, RPSI, "
+                         f"SACR, V.Sacral) among the markers found: {avail}")
+    return names
+
+
+def com_from_pelvis(t, markers, names=None, *, source: str = "markers"):
+    """Pelvis centre ``(x, y)`` [m] as the COM position estimate (a SLIP's COM ~ the pelvis).
+
+    ``markers``: {name: (n, 3) array in m, our axes (x forward, y up)}; ``names``: the markers
+    to average (default: :func:`pelvis_marker_names`).  The centre is the midpoint of the
+    anterior (mean of the ASIS) and posterior (mean of the PSIS, else of the sacral markers)
+    centres, so an unpaired sacral marker does not outweigh the ASIS pair; with only one group,
+    that group's mean.  Samples where a used marker is missing are NaN.
+    """
+    t = np.asarray(t, float)
+    if names is None:
+        names = pelvis_marker_names(markers, source)
+        groups = [[n for n in names if _PELVIS_PATTERNS["asis"].match(_norm(n))],
+                  [n for n in names if not _PELVIS_PATTERNS["asis"].match(_norm(n))]]
+    else:
+        missing = [n for n in names if n not in markers]
+        if missing or not names:
+            raise ValueError(f"{source}: pelvis markers {missing or names} not found among the "
+                             f"markers found: {list(markers)}")
+        groups = [list(names)]
+    centres = []
+    for grp in groups:
+        if not grp:
+            continue
+        arr = np.stack([np.asarray(markers[n], float) for n in grp])
+        if arr.ndim != 3 or arr.shape[1] != t.size or arr.shape[2] < 2:
+            raise ValueError(f"{source}: markers {grp} must be (n, 3) arrays with n = len(t) = {t.size}")
+        centres.append(arr.mean(axis=0))
+    c = np.mean(centres, axis=0)
+    return c[:, 0], c[:, 1]
+
+
+def fit_com_offsets(t, X, Y, t_ref, x_ref, y_ref, window=None):
+    """Least-squares constant offsets (cx, cy) of the integrated COM (X, Y) onto a reference
+    path (e.g. :func:`com_from_pelvis`) over the overlap of ``t_ref`` with ``window`` (default:
+    the span of ``t``), interpolating X, Y at the reference times.
+
+    Returns ``(cx, cy, rms_m, n, (t0, t1))``, rms the RMS distance of X + cx, Y + cy from the
+    reference path."""
+    t = np.asarray(t, float)
+    tr, xr, yr = (np.asarray(v, float) for v in (t_ref, x_ref, y_ref))
+    a, b = window if window is not None else (t[0], t[-1])
+    a, b = max(a, t[0]), min(b, t[-1])
+    m = (tr >= a - 1e-12) & (tr <= b + 1e-12) & np.isfinite(xr) & np.isfinite(yr)
+    if m.sum() < 3:
+        raise ValueError(f"the marker time {tr.min() if tr.size else 'nan'}-"
+                         f"{tr.max() if tr.size else 'nan'} s overlaps the force window "
+                         f"{a:.3f}-{b:.3f} s in fewer than 3 samples")
+    Xi, Yi = np.interp(tr[m], t, X), np.interp(tr[m], t, Y)
+    cx, cy = float(np.mean(xr[m] - Xi)), float(np.mean(yr[m] - Yi))
+    rms = float(np.sqrt(np.mean((Xi + cx - xr[m]) ** 2 + (Yi + cy - yr[m]) ** 2)))
+    return cx, cy, rms, int(m.sum()), (float(tr[m][0]), float(tr[m][-1]))

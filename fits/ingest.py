@@ -29,7 +29,7 @@ import numpy as np
 from . import com as _com
 from . import regressions as rg
 from .gait_events import Stance, cop_zero_slope_events, detect_stances, pair_steps, strides
-from .io import foot_arrays, read_forces, read_trc
+from .io import foot_arrays, marker, read_forces, read_trc
 from .io.table import warn
 
 G = _com.G
@@ -116,7 +116,7 @@ def analyse_table(table, mass_kg: float, *, belt_speed: float | None = None,
                   load_fraction: float = 0.05, mass_warn_pct: float = 1.0,
                   mass_error_pct: float = 10.0, n_curve: int = 101, height_m: float | None = None,
                   heel_m: float = 0.0, com_height: str = "auto", cop_points: str = "heel",
-                  td_tol_s: float = 0.03) -> dict:
+                  td_tol_s: float = 0.03, pelvis: Mapping | None = None) -> dict:
     """Analyse one force table; returns per-stance/step/stride records and pooled samples.
 
     ``events``: "force" (threshold) or "cop" (thesis Fig. 4.4 zero-slope COP points, used for
@@ -130,6 +130,11 @@ def analyse_table(table, mass_kg: float, *, belt_speed: float | None = None,
     ``cop_points``: "heel" takes a stance's COP at TD/LO at the zero-slope points of the COP
     (most backward in the first 30 % of stance, most forward in the last 30 %; thesis Fig. 4.4),
     "edge" the COP at the first/last loaded sample.
+    ``pelvis``: ``{"t", "x", "y", "names", "source"}``, a pelvis-marker path (lab frame,
+    :func:`slipfit.fits.com.com_from_pelvis`); when given, the integration constants (absolute
+    horizontal offset and height) of the COM are its least-squares offsets onto that path over
+    the overlap with the valid window, instead of the GRF line of action (still computed, and
+    kept as ``grf_offsets`` for comparison).
     """
     src = table.attrs.get("source", "table")
     notes: list[str] = list(table.attrs.get("warnings", []))
@@ -250,7 +255,22 @@ def analyse_table(table, mass_kg: float, *, belt_speed: float | None = None,
         cx, cy, rms = _com.locate_com_with_leg_length(X, Y, loads, pts, l0_hint)
     else:
         raise ValueError(f"com_height must be 'auto', 'grf' or 'leg_length', got {com_height!r}")
-    if rms > 0.02:
+    method = "GRF line of action" + (" + leg length" if mode == "leg_length" else "")
+    pelvis_info = None
+    if pelvis is not None:
+        tm = np.asarray(pelvis["t"], float)
+        pxm = np.asarray(pelvis["x"], float) + (belt_speed * (tm - t[0]) if belt_speed else 0.0)
+        pcx, pcy, prms, pn, pwin = _com.fit_com_offsets(t, X, Y, tm, pxm, pelvis["y"], valid)
+        pelvis_info = {"source": pelvis.get("source"), "markers": list(pelvis["names"]),
+                       "rms_mm": 1000.0 * prms, "n_samples": pn, "overlap_s": list(pwin),
+                       "mean_height_m": float(np.nanmean(np.asarray(pelvis["y"], float)[
+                           (tm >= pwin[0]) & (tm <= pwin[1])])),
+                       "grf_offsets": {"cx_m": cx, "cy_m": cy, "line_of_action_rms_m": rms}}
+        cx, cy = pcx, pcy
+        method = "pelvis markers: " + ", ".join(pelvis["names"])
+        A_, r_, f_ = _com._line_of_action_system(X, Y, loads)
+        rms = float(np.sqrt(np.mean(((A_ @ np.array([cx, cy]) - r_) / f_) ** 2)))
+    elif rms > 0.02:
         warn(f"{src}: the GRF lines of action miss the COM by {100 * rms:.1f} cm rms (real GRFs "
              "point above the COM); COM placement approximate"
              + ("" if mode == "leg_length" else ": give leg_length_m or height_m"), notes)
@@ -349,7 +369,8 @@ def analyse_table(table, mass_kg: float, *, belt_speed: float | None = None,
             "mass_windows": {"kind": kind, "foot": wfoot, "windows": [list(w) for w in wins]},
             "com": {"t": t, "x": x, "y": y, "vx": vx, "vy": vy, "window": [a, b], "valid": valid,
                     "offset_rms_m": rms, "mean_vx": mean_vx, "height_mode": mode, "drift_removed": drift,
-                    "leg_length_hint_m": l0_hint},
+                    "leg_length_hint_m": l0_hint, "position_method": method,
+                    "pelvis": pelvis_info},
             "covered": covered, "stance_objects": st_all}
 
 
@@ -491,7 +512,8 @@ def subject_from_analyses(analyses: list[dict], mass_kg: float, *, subject_id: s
                            "eq41_sd_m": l0_data_sd, "eq41_per_leg_m": l0_leg,
                            "from_height_m": l0_height},
             "com": [{k: an["com"][k] for k in ("window", "valid", "offset_rms_m", "mean_vx", "drift_removed",
-                                               "height_mode", "leg_length_hint_m")}
+                                               "height_mode", "leg_length_hint_m",
+                                               "position_method", "pelvis")}
                     for an in analyses],
             "spreads": spreads, "counts": counts, "r2": r2, "regressions": reg,
             "warnings": notes,
@@ -529,7 +551,10 @@ def ingest(files: Iterable, mass_kg: float, *, belt_speed: float | None = None,
 
     ``files``: force files (.mot/.sto, .c3d, .csv) plus optional OpenSim ExternalLoads .xml
     files (applied to the .mot files: one .xml for all, or one per .mot in the same order) and
-    .trc marker files (read and checked, noted in the provenance; not needed for the forces).
+    .trc marker files (read and checked, noted in the provenance; not needed for the forces):
+    when one has pelvis markers (ASIS/PSIS/sacrum) and overlaps a force file in time, the
+    pelvis centre fixes that file's COM integration constants (absolute offset and height;
+    :func:`slipfit.fits.com.com_from_pelvis`), else they come from the GRF line of action.
     ``belt_speed`` [m/s] marks a treadmill trial.  ``leg_length_m`` overrides eq. 4.1;
     ``height_m`` gives the anthropometric fallback and cross-check.  ``columns`` declares the
     columns of CSV files (see :func:`slipfit.fits.io.read_force_csv`).
@@ -555,9 +580,18 @@ def ingest(files: Iterable, mass_kg: float, *, belt_speed: float | None = None,
                 "min_stance_s": min_stance_s, "refine_events": refine_events, "events": events,
                 "belt_speed_mps": belt_speed, "com_height": com_height, "cop_points": cop_points, "external_loads": [str(x) for x in xmls],
                 "markers": [str(x) for x in trcs]}
+    pelvis_paths = []
     for trc in trcs:
         m = read_trc(trc)
         notes += m.attrs["warnings"]
+        try:
+            names = _com.pelvis_marker_names(m.attrs["markers"], str(trc))
+        except ValueError as exc:
+            warn(f"{exc}; COM position from the GRF line of action", notes)
+            continue
+        tm = m["time"].to_numpy(dtype=float)
+        px, py = _com.com_from_pelvis(tm, {n: marker(m, n) for n in names}, source=str(trc))
+        pelvis_paths.append({"t": tm, "x": px, "y": py, "names": names, "source": str(trc)})
     for f in force_files:
         kw = {}
         if f in mots and xmls:
@@ -566,12 +600,18 @@ def ingest(files: Iterable, mass_kg: float, *, belt_speed: float | None = None,
             kw["columns"] = columns
         kw["cop_mask_n"] = threshold_n
         table = read_forces(f, frame=frame, **kw)
+        tf = table["time"].to_numpy(dtype=float) if "time" in table.columns else None
+        pel = None
+        for pp in pelvis_paths:
+            if tf is None or (pp["t"][0] < tf.max() and pp["t"][-1] > tf.min()):
+                pel = pp
+                break
         analyses.append(analyse_table(
             table, mass_kg, belt_speed=belt_speed, leg_length_m=leg_length_m,
             threshold_n=threshold_n, off_threshold_n=off_threshold_n, min_stance_s=min_stance_s,
             refine_events=refine_events, events=events, mass_warn_pct=mass_warn_pct,
             mass_error_pct=mass_error_pct, height_m=height_m, heel_m=heel_m,
-            com_height=com_height, cop_points=cop_points))
+            com_height=com_height, cop_points=cop_points, pelvis=pel))
     legs = {tuple(a["feet"]) for a in analyses}
     if len(legs) != 1:
         raise ValueError(f"the files name different feet: {sorted(legs)}")

@@ -143,3 +143,96 @@ def test_cli_hook(tmp_path, monkeypatch):
     for key in ("id", "mass_kg", "leg_length_m", "speed_mps", "legs", "targets", "grf", "params", "provenance"):
         assert key in s
     assert s["id"] == "grf_walk" and s["mass_kg"] == 85.07
+
+
+# ----------------------------------------------------------------------------------------------
+# COM position from pelvis markers (issue #5)
+from slipfit.fits import com as _com  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def overground_markers():
+    _need(OG / "grf_walk.mot")
+    _need(OG / "motion_capture_walk.trc")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IngestWarning)
+        return ingest([OG / "grf_walk.mot", OG / "grf_walk.xml", OG / "motion_capture_walk.trc"],
+                      85.07, height_m=1.829)
+
+
+def test_overground_com_from_pelvis_markers(overground, overground_markers):
+    c0 = overground["provenance"]["com"][0]
+    c = overground_markers["provenance"]["com"][0]
+    assert c0["position_method"].startswith("GRF line of action") and c0["pelvis"] is None
+    assert c["position_method"] == "pelvis markers: R.ASIS, L.ASIS, R.PSIS, L.PSIS"
+    pel = c["pelvis"]
+    assert pel["source"].endswith("motion_capture_walk.trc")
+    # 1.83 m subject: pelvis centre ~1.00 m high (measured 1.002 m over the 0.84-1.58 s overlap)
+    assert 0.8 < pel["mean_height_m"] < 1.2
+    # the force-integrated COM with the marker constants follows the pelvis within a few cm
+    # (measured 7.7 mm rms over 75 marker samples)
+    assert pel["rms_mm"] < 20.0 and pel["n_samples"] > 50
+    # the events and spatio-temporal data do not depend on where the COM is placed
+    for k in ("stance_time", "step_length", "stride_time"):
+        assert overground_markers["targets"][k] == overground["targets"][k]
+
+
+def test_overground_pelvis_path_independent_check():
+    """Recompute the pelvis centre from the raw marker columns and compare it with the COM path
+    of analyse_table given the pelvis (not through the helper's own RMS)."""
+    from slipfit.fits.ingest import analyse_table
+    from slipfit.fits.io import read_forces, read_trc
+    _need(OG / "motion_capture_walk.trc")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IngestWarning)
+        m = read_trc(OG / "motion_capture_walk.trc")
+        tab = read_forces(OG / "grf_walk.mot", external_loads=OG / "grf_walk.xml", cop_mask_n=20.0)
+    tm = m["time"].to_numpy()
+    front = 0.5 * (m[["R.ASIS_x", "R.ASIS_y"]].to_numpy() + m[["L.ASIS_x", "L.ASIS_y"]].to_numpy())
+    back = 0.5 * (m[["R.PSIS_x", "R.PSIS_y"]].to_numpy() + m[["L.PSIS_x", "L.PSIS_y"]].to_numpy())
+    cen = 0.5 * (front + back)
+    px, py = _com.com_from_pelvis(tm, {n: m[[f"{n}_x", f"{n}_y", f"{n}_z"]].to_numpy()
+                                       for n in m.attrs["markers"]})
+    assert np.allclose(px, cen[:, 0]) and np.allclose(py, cen[:, 1])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IngestWarning)
+        an = analyse_table(tab, 85.07, height_m=1.829,
+                           pelvis={"t": tm, "x": px, "y": py, "names": ["pelvis"], "source": "trc"})
+    a, b = an["com"]["valid"]
+    k = (tm >= a) & (tm <= b)
+    dx = np.interp(tm[k], an["com"]["t"], an["com"]["x"]) - cen[k, 0]
+    dy = np.interp(tm[k], an["com"]["t"], an["com"]["y"]) - cen[k, 1]
+    assert abs(dx.mean()) < 1e-9 and abs(dy.mean()) < 1e-9  # least-squares offsets
+    rms = np.sqrt(np.mean(dx**2 + dy**2))
+    assert rms == pytest.approx(an["com"]["pelvis"]["rms_mm"] / 1000, rel=1e-9)
+    assert rms < 0.02
+
+
+def test_com_from_pelvis_synthetic_exact():
+    t = np.linspace(0, 2, 201)
+    path = np.c_[1.2 * t + 0.1, 0.95 + 0.02 * np.sin(2 * np.pi * t), 0.01 * np.cos(np.pi * t)]
+    off = {"RASI": (0.08, 0.03, 0.12), "LASI": (0.08, 0.03, -0.12),
+           "RPSI": (-0.08, -0.03, 0.05), "LPSI": (-0.08, -0.03, -0.05), "RKNE": (0, -0.5, 0.1)}
+    mk = {n: path + np.array(o) for n, o in off.items()}
+    x, y = _com.com_from_pelvis(t, mk)
+    assert np.allclose(x, path[:, 0], atol=1e-12) and np.allclose(y, path[:, 1], atol=1e-12)
+    assert _com.pelvis_marker_names(mk) == ["RASI", "LASI", "RPSI", "LPSI"]
+    # ASIS + sacrum (no PSIS): midpoint of the ASIS centre and the sacral marker
+    mk2 = {"R.ASIS": path + (0.1, 0.02, 0.12), "L.ASIS": path + (0.1, 0.02, -0.12),
+           "V.Sacral": path + (-0.1, -0.02, 0.0)}
+    x2, y2 = _com.com_from_pelvis(t, mk2)
+    assert np.allclose(x2, path[:, 0], atol=1e-12) and np.allclose(y2, path[:, 1], atol=1e-12)
+    assert _com.pelvis_marker_names(["SACR", "Sacral", "rasi", "Knee"]) == ["rasi", "SACR", "Sacral"]
+    # offsets of an integrated path onto the markers: exact constants, zero rms
+    cx, cy, rms, n, win = _com.fit_com_offsets(t, x - 0.3, y - 0.9, t, x, y, (0.5, 1.5))
+    assert (cx, cy) == (pytest.approx(0.3, abs=1e-12), pytest.approx(0.9, abs=1e-12))
+    assert rms < 1e-12 and n == 101 and win == pytest.approx((0.5, 1.5))
+
+
+def test_com_from_pelvis_no_pelvis_markers_raises():
+    t = np.linspace(0, 1, 11)
+    mk = {"R.Knee": np.zeros((11, 3)), "L.Heel": np.zeros((11, 3))}
+    with pytest.raises(ValueError, match=r"walk\.trc: no pelvis marker.*'R\.Knee', 'L\.Heel'"):
+        _com.com_from_pelvis(t, mk, source="walk.trc")
+    with pytest.raises(ValueError, match=r"R\.ASIS.*not found.*R\.Knee"):
+        _com.com_from_pelvis(t, mk, names=["R.ASIS"])
