@@ -25,6 +25,7 @@ import math
 import os
 import platform
 import signal
+import threading
 import sys
 import zlib
 from dataclasses import dataclass, field
@@ -420,6 +421,8 @@ class _Recorder:
         self.rows[key] = fit_row(doc)
         self.fitted.append(key)
         self.write_table()
+        if _STOP_REQUESTED.is_set():
+            raise KeyboardInterrupt
 
     def write_table(self) -> None:
         self.store.write_results(self.rows.values(), *self.order)
@@ -694,13 +697,20 @@ def write_summary(out: str | Path) -> dict[str, Any]:
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
+#: Set by SIGTERM: the batch stops after the fit in progress (checked when a fit is stored),
+#: even when CasADi swallowed the KeyboardInterrupt raised inside a solve.
+_STOP_REQUESTED = threading.Event()
+
+
 def _sigterm(signum, frame):  # pragma: no cover - signal handler
-    # once: CasADi may swallow the interrupt inside a solve; a second SIGTERM then kills at once
+    # once: a second SIGTERM then kills at once
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _STOP_REQUESTED.set()
     raise KeyboardInterrupt
 
 
 def _run_cohort_cli(args: argparse.Namespace) -> int:
+    _STOP_REQUESTED.clear()
     previous = signal.signal(signal.SIGTERM, _sigterm)
     try:
         res = run_cohort(args.source, args.out, args.models,

@@ -273,7 +273,7 @@ def test_killed_batch_loses_nothing_and_rerun_fits_only_the_rest(tmp_path):
 
 def test_sigterm_stops_the_batch_with_exit_130_and_marks_the_run_interrupted(tmp_path):
     csv = tmp_path / "subjects.csv"
-    ids = ["t1", "t2", "t3"]
+    ids = ["t1", "t2", "t3", "t4"]
     pd.DataFrame([Subject.from_dict(geyer_subject(sid, 0.50 + 0.01 * i)).to_row()
                   for i, sid in enumerate(ids)]).to_csv(csv, index=False)
     out = tmp_path / "out"
