@@ -412,6 +412,10 @@ class _Recorder:
         self.fitted: list[tuple[str, str]] = []
 
     def __call__(self, doc: dict[str, Any]) -> None:
+        if _STOP_REQUESTED.is_set():
+            # SIGTERM landed while this fit ran: CasADi may have swallowed it inside a solve and cut
+            # a start short, so the fit is not stored as final; the rerun fits it again
+            raise KeyboardInterrupt
         key = (doc["subject_id"], doc["model_variant"])
         self.store.write_fit(doc)
         self.store.append_log({"run": self.run_id, "subject_id": key[0], "model": key[1],
@@ -421,8 +425,6 @@ class _Recorder:
         self.rows[key] = fit_row(doc)
         self.fitted.append(key)
         self.write_table()
-        if _STOP_REQUESTED.is_set():
-            raise KeyboardInterrupt
 
     def write_table(self) -> None:
         self.store.write_results(self.rows.values(), *self.order)

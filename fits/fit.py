@@ -41,9 +41,6 @@ warm : FitResult
     A previous fit of the same structure whose trajectory seeds the first start.
 identifiability : bool
     Compute the identifiability of the free parameters (default True).
-proximal : int
-    Proximal refinement steps per start (default 0: the regularisation is already negligible,
-    see ``FIT_REGULARISATION``).
 """
 from __future__ import annotations
 
@@ -90,7 +87,7 @@ FIT_REGULARISATION = 1e-6
 
 _OPTION_NAMES = ("model", "free", "params", "apex_speed", "apex_speed_mps", "weights", "targets",
                  "starts", "seed", "start_method", "start_box", "apex_speed_bounds",
-                 "solve_options", "warm", "identifiability", "proximal", "fallback")
+                 "solve_options", "warm", "identifiability", "fallback")
 
 
 # ---------------------------------------------------------------------- configuration
@@ -154,7 +151,6 @@ class FitConfig:
     apex_speed_bounds: tuple[float, float]
     solve_options: dict[str, Any]
     identifiability: bool
-    proximal: int
     fallback: bool
 
     def to_dict(self) -> dict[str, Any]:
@@ -197,7 +193,7 @@ def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
                      options.get("start_method", "sobol"), options.get("start_box", "walking"),
                      tuple(options.get("apex_speed_bounds", (0.6, 1.6))),
                      _fit_solve_options(options.get("solve_options")),
-                     bool(options.get("identifiability", True)), int(options.get("proximal", 0)),
+                     bool(options.get("identifiability", True)),
                      bool(options.get("fallback", False)))
 
 
@@ -538,7 +534,7 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
         base = warm.best
     records = run_multistart(problem, objective, free, params, n_starts=cfg.starts, seed=cfg.seed,
                              method=cfg.start_method, base=base, fallback=cfg.fallback,
-                             proximal=cfg.proximal, gait_default=cfg.apex_speed)
+                             gait_default=cfg.apex_speed)
     solved = [r for r in records if r.status == "solved"]
     notes = list(objective.dropped)
     if not solved:
@@ -591,7 +587,7 @@ def _run_fit(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"slipfit fit: invalid input: {exc}", file=sys.stderr)
         if args.out:
-            _write(args.out, {"status": "invalid_input", "message": str(exc)})
+            write_json(args.out, {"status": "invalid_input", "message": str(exc)})
         return 2
     d = res.to_dict()
     print(f"status: {d['status']}\nmessage: {d['message']}")
@@ -599,13 +595,8 @@ def _run_fit(args: argparse.Namespace) -> int:
         print(f"  {name}: " + ("  ".join(f"{k}: {v:.2f} %" for k, v in row.items())
                                if isinstance(row, dict) else f"{row:.2f} %"))
     if args.out:
-        _write(args.out, d)
+        write_json(args.out, d)
     return 0 if res.solved else 1
-
-
-def _write(path: str, obj: Any) -> None:
-    """Write ``obj`` as strict JSON (see :mod:`slipfit.models.jsonio`)."""
-    write_json(path, obj)
 
 
 def add_fit_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:

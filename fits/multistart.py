@@ -11,8 +11,7 @@ its own parameter values (a cold IPOPT start); with ``fallback`` a failed start 
 forward-simulation guess of its own parameters.  A start that fails is recorded with the reason.
 
 The NLP's keep-close-to-the-start regularisation is negligible in a fit
-(``slipfit.fits.fit.FIT_REGULARISATION``); ``proximal`` > 0 re-solves with the anchor moved to
-the solution, which removes even that bias.
+(``slipfit.fits.fit.FIT_REGULARISATION``), so a solved start needs no refinement.
 """
 from __future__ import annotations
 
@@ -62,14 +61,12 @@ class StartRecord:
     wall_s: float = 0.0
     iterations: int = 0
     fallback: bool = False
-    proximal_steps: int = 0
     result: Any = field(default=None, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {"index": self.index, "start": dict(self.start), "status": self.status,
                 "objective": self.objective, "values": self.values, "reason": self.reason,
-                "wall_s": self.wall_s, "iterations": self.iterations, "fallback": self.fallback,
-                "proximal_steps": self.proximal_steps}
+                "wall_s": self.wall_s, "iterations": self.iterations, "fallback": self.fallback}
 
 
 def sample_starts(free: Sequence[FreeVar], n: int, seed: int = 0, method: str = "sobol") -> np.ndarray:
@@ -143,8 +140,7 @@ def _rel_change(a: dict[str, float], b: dict[str, float]) -> float:
 
 
 def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params: Params, *,
-                base=None, fallback: bool = False, proximal: int = 0,
-                index: int = 0, gait_default: float | None = None) -> StartRecord:
+                base=None, fallback: bool = False, index: int = 0, gait_default: float | None = None) -> StartRecord:
     """Solve one start (see the module docstring); returns its :class:`StartRecord`."""
     t0 = time.perf_counter()
     hv = objective.hook_values()
@@ -176,34 +172,15 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
     if not r.solved:
         return StartRecord(index, start, "failed", reason="; then ".join(reasons), iterations=iters,
                            wall_s=time.perf_counter() - t0, fallback=used_fallback)
-    return _solved_record(problem, objective, free, r, index, start, t0, proximal, iters, gv,
-                          used_fallback)
+    return _solved_record(objective, free, r, index, start, t0, iters, used_fallback)
 
 
-def _solved_record(problem, objective, free: Sequence[FreeVar], r, index: int, start: dict[str, float],
-                   t0: float, proximal: int, iters: int, gv: float | None, used_fallback: bool = False,
-                   proximal_tol: float = 1e-7) -> StartRecord:
-    """Optional proximal refinement of a solved start (the regularisation's anchor moved to the
-    solution, warm re-solves), then its record."""
-    hv = objective.hook_values()
-    steps = 0
-    vals = _values_of(r, free)
-    for _ in range(proximal):
-        va_r = float(r.apex.vx) if any(f.name == "apex_speed" for f in free) else gv
-        r2 = problem.solve(r.params, va_r, warm=r, hook_values=hv)
-        iters += r2.iterations
-        if not r2.solved:
-            break
-        steps += 1
-        v2 = _values_of(r2, free)
-        change = _rel_change(v2, vals)
-        r, vals = r2, v2
-        if change < proximal_tol:
-            break
-    obj = float(r.objective) / objective.scale
-    return StartRecord(index, start, "solved", obj, vals, reason=r.message, iterations=iters,
-                       wall_s=time.perf_counter() - t0, fallback=used_fallback,
-                       proximal_steps=steps, result=r)
+def _solved_record(objective, free: Sequence[FreeVar], r, index: int, start: dict[str, float],
+                   t0: float, iters: int, used_fallback: bool = False) -> StartRecord:
+    """The record of a solved start."""
+    return StartRecord(index, start, "solved", float(r.objective) / objective.scale,
+                       _values_of(r, free), reason=r.message, iterations=iters,
+                       wall_s=time.perf_counter() - t0, fallback=used_fallback, result=r)
 
 
 def distinct_optima(records: Sequence[StartRecord], free: Sequence[FreeVar], rel_tol: float = 1e-3) -> list[dict[str, Any]]:
@@ -222,7 +199,7 @@ def distinct_optima(records: Sequence[StartRecord], free: Sequence[FreeVar], rel
 
 def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Params, *, n_starts: int = 8,
                    seed: int = 0, method: str = "sobol", base=None, fallback: bool = False,
-                   proximal: int = 0, gait_default: float | None = None) -> list[StartRecord]:
+                   gait_default: float | None = None) -> list[StartRecord]:
     """Every start of a fit, in order (deterministic for a given seed).
 
     Without ``base`` (a solved fit of the same structure), start 0 is the template gait of
@@ -244,13 +221,12 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
         start = {f.label: (va if f.name == "apex_speed" else float(tp.get(f.name, f.leg or tp.legs[0])))
                  for f in free}
         if res is not None:
-            rec = _solved_record(problem, objective, free, res, 0, start, t0, proximal, res.iterations,
-                                 gait_default)
+            rec = _solved_record(objective, free, res, 0, start, t0, res.iterations)
             rec.reason = f"{report}; {rec.reason}"
             best, best_obj = rec.result, rec.objective
         else:  # the given start values from a forward-simulation guess (with the ocp homotopy)
-            rec = solve_start(problem, objective, free, rows[0], base_params, proximal=proximal,
-                              index=0, gait_default=gait_default)
+            rec = solve_start(problem, objective, free, rows[0], base_params, index=0,
+                              gait_default=gait_default)
             rec.reason = f"template gait + target continuation: {report}; then the given start values: {rec.reason}"
             rec.wall_s = time.perf_counter() - t0
             if rec.status == "solved":
@@ -260,7 +236,7 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
     for row in rows:
         i = len(records)
         rec = solve_start(problem, objective, free, row, base_params, base=best, fallback=fallback,
-                          proximal=proximal, index=i, gait_default=gait_default)
+                          index=i, gait_default=gait_default)
         records.append(rec)
         if rec.status == "solved" and rec.objective < best_obj:
             best, best_obj = rec.result, rec.objective

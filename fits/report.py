@@ -48,6 +48,7 @@ from slipfit.models.params import ModelConfig, Params
 from slipfit.models.simulate import Gait, event_mismatch as _match_events, simulate
 
 from .metrics import SPATIOTEMPORAL_OUTPUTS
+from .store import CohortStore, read_json_strict, safe_name
 
 FIGURES_DIR = "figures"
 GOOD_ERROR_PCT = 10.0
@@ -151,17 +152,15 @@ def _split_name(stem: str) -> tuple[str, str]:
 
 
 def read_results_csv(directory: str | Path) -> pd.DataFrame | None:
-    """``DIR/results.csv`` (subject_id and model read as text), or None if absent."""
-    p = Path(directory) / "results.csv"
-    if not p.is_file():
-        return None
-    return pd.read_csv(p, dtype={"subject_id": str, "model": str, "status": str, "reason": str})
+    """``DIR/results.csv`` (:meth:`CohortStore.read_results`), or None if absent."""
+    store = CohortStore(directory)
+    return store.read_results() if store.results_path.is_file() else None
 
 
 def _read_fit_json(path: Path) -> tuple[dict[str, Any] | None, str | None]:
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
+        data = read_json_strict(path)
+    except (OSError, ValueError) as exc:  # json.JSONDecodeError is a ValueError
         return None, f"cannot read {path.name}: {exc}"
     if not isinstance(data, dict):
         return None, f"{path.name} is not a JSON object"
@@ -509,10 +508,6 @@ def render_html(blocks: Sequence[Block], title: str) -> str:
 
 
 # ---------------------------------------------------------------------- figures
-def _safe(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", name) or "_"
-
-
 @dataclass
 class SubjectFigures:
     """The figures of one subject (paths relative to DIR; None where not drawn)."""
@@ -546,18 +541,18 @@ def _subject_figures(sid: str, fits: Sequence[StoredFit], table: pd.DataFrame, f
         scale = subject.scale if subject is not None else None
         who = f"subject {sid}" + (f" ({subject.mass_kg:g} kg, leg {subject.leg_length_m:g} m)"
                                   if subject is not None else "")
-        name = f"grf_{_safe(sid)}.png"
+        name = f"grf_{safe_name(sid)}.png"
         plot_subject_grf(curves, legs, data, r2, fig_dir / name,
                          title=f"{who}: GRF, re-simulated fitted model vs data")
         out.grf = f"{rel}/{name}"
-        name = f"cop_{_safe(sid)}.png"
+        name = f"cop_{safe_name(sid)}.png"
         plot_subject_cop(curves, legs, scale, fig_dir / name,
                          title=f"{who}: model COP over stance")
         out.cop = f"{rel}/{name}"
     sub = table.loc[[f.label for f in fits]].dropna(axis=1, how="all")
     if sub.size and np.isfinite(sub.to_numpy(dtype=float)).any():
         sub.index = [f.model for f in fits]
-        name = f"errors_{_safe(sid)}.png"
+        name = f"errors_{safe_name(sid)}.png"
         plot_subject_errors(sub, fig_dir / name, title=f"subject {sid}: |relative error| per target")
         out.errors = f"{rel}/{name}"
     return out
@@ -575,7 +570,7 @@ def _heatmaps(fits: Sequence[StoredFit], table: pd.DataFrame, fig_dir: Path,
         t = table.loc[[f.label for f in group]].dropna(axis=1, how="all")
         if not t.size or not np.isfinite(t.to_numpy(dtype=float)).any():
             continue
-        name = "errors_heatmap.png" if len(groups) == 1 else f"errors_heatmap_{_safe('-'.join(legs))}.png"
+        name = "errors_heatmap.png" if len(groups) == 1 else f"errors_heatmap_{safe_name('-'.join(legs))}.png"
         plot_error_heatmap(t, fig_dir / name, title=f"|relative error| per fit and target, legs "
                            f"{', '.join(legs)} (line on the colour bar: {GOOD_ERROR_PCT:g} %)")
         out[legs] = f"{rel}/{name}"

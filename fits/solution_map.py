@@ -222,17 +222,6 @@ def _outward(nx: int, ny: int, u0: float, v0: float) -> list[tuple[int, int]]:
     return sorted(order, key=lambda p: (round(math.hypot(p[0] - u0, p[1] - v0), 9), rank[p]))
 
 
-def _nearest(solved: list[tuple[float, float, Any]], u: float, v: float) -> tuple[Any, float]:
-    """The solved result nearest to grid position (u, v) (latest on ties) and its distance
-    (Chebyshev, in grid steps)."""
-    best, dmin = None, math.inf
-    for su, sv, res in solved:
-        d = max(abs(su - u), abs(sv - v))
-        if d <= dmin + 1e-12:
-            best, dmin = res, d
-    return best, dmin
-
-
 # ---------------------------------------------------------------------- marching
 _ADJACENT = 1.0 + 1e-9
 MAX_WARM = 3

@@ -32,8 +32,6 @@ TEMPLATE_VALUES: dict[str, float] = {"k": 20.0, "td_angle": 0.35, "mu": 0.0, "d"
                                      "n_gamma": 4.0, "u_td": 0.0, "rho": 0.3}
 TEMPLATE_APEX_SPEED = 0.35
 
-WARM_DUALS = False
-
 _TEMPLATES: dict[tuple, GaitResult | None] = {}
 
 
@@ -118,9 +116,9 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, params: Pa
     while s < 1.0 and n < max_solves:
         nxt = min(1.0, s + step)
         va = float(cur.apex.vx) if problem.gait_free or "apex_speed" in problem.case.free else gait_value
-        res = problem.solve(cur.params, va, warm=cur, warm_duals=WARM_DUALS,
+        res = problem.solve(cur.params, va, warm=cur, warm_duals=False,
                             hook_values=blend_hook_values(h0, h1, nxt))
-        n += 1
+        n += 1  # primal warm start only: stale duals of the previous targets cost more (measured)
         if res.solved:
             s, cur = nxt, res
             step = min(2 * step, 1.0)

@@ -261,7 +261,8 @@ class CohortStore:
 
     def read_results(self) -> pd.DataFrame:
         """``results.csv`` as a DataFrame (subject ids as text)."""
-        return pd.read_csv(self.results_path, dtype={"subject_id": str, "model": str})
+        return pd.read_csv(self.results_path, dtype={"subject_id": str, "model": str, "status": str,
+                                                     "reason": str})
 
     # -- log
     def append_log(self, entry: Mapping[str, Any]) -> None:

@@ -66,6 +66,7 @@ def test_batch_writes_one_json_per_fit_and_a_matching_table(stroke_run):
     assert files == [f"{sid}__omega2.json" for sid in STROKE_IDS]
     table = store.read_results()
     assert list(table.subject_id) == STROKE_IDS and set(table.model) == {"omega2"}
+    assert (table.status == "solved").any(), "no stroke fit solved: nothing below is checked"
     subjects = {s.id: s for s in stroke_cohort()}
     for _, row in table.iterrows():
         doc = read_json_strict(store.fit_path(row.subject_id, "omega2"))   # strict JSON
@@ -129,11 +130,12 @@ def test_summary_sets_our_errors_beside_the_thesis(stroke_run):
         if p["status"] == "solved":
             assert len(p["errors_pct"]) == 6
             assert p["k"]["ratio"] == pytest.approx(p["k"]["MP"] / p["k"]["LP"])
-    solved = [p for p in s["per_subject"] if p["errors_pct"]]
-    vals = sorted(v for p in solved for v in p["errors_pct"].values())
-    if vals:
-        assert s["errors"]["ours"]["n_errors"] == len(vals) == 6 * len(solved)
-        assert s["errors"]["ours"]["share_below_10"] == pytest.approx(sum(v < 10 for v in vals) / len(vals))
+    # ours, rebuilt from the stored fits' own Err_sim (not from the summary)
+    docs = [read_json_strict(f) for f in sorted((out / "fits").glob("*.json"))]
+    vals = sorted(v for d in docs if d["status"] == "solved" for v in d["err_sim"]["errors"])
+    assert vals, "no stroke fit solved"
+    assert s["errors"]["ours"]["n_errors"] == len(vals) == 6 * sum(d["status"] == "solved" for d in docs)
+    assert s["errors"]["ours"]["share_below_10"] == pytest.approx(sum(v < 10 for v in vals) / len(vals))
     md = (out / "summary.md").read_text()
     assert "## omega2" in md and all(sid in md for sid in STROKE_IDS) and "Table 4.6" in md
 
@@ -333,7 +335,10 @@ def test_every_variant_gives_valid_options_for_every_stroke_subject():
             assert opts["params"]["td_angle"] == s.params["td_angle"]    # the subject's own wins
             assert opts["seed"] == C.subject_seed(s.id, 3)
     seeds = {C.subject_seed(s.id) for s in stroke_cohort()}
-    assert len(seeds) == 15 and C.subject_seed("stroke_01") == C.subject_seed("stroke_01")
+    assert len(seeds) == 15
+    # a subject's seed depends on the batch seed and its id only, not on the other subjects
+    alone = C.build_tasks([stroke_cohort()[0]], ["omega2"], starts=1)[0].options["seed"]
+    assert alone == C.subject_seed("stroke_01") != C.subject_seed("stroke_01", 1)
 
 
 def test_store_writes_strict_json_and_compares_options(tmp_path):

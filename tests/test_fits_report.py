@@ -12,10 +12,11 @@ import pandas as pd
 import pytest
 
 from slipfit.cli import build_parser, main
-from slipfit.fits.fit import _write, fit
+from slipfit.fits.fit import fit
+from slipfit.models.jsonio import write_json
 from slipfit.fits.plots import plot_subject_grf
 from slipfit.fits.report import (StoreError, build_report, error_summary, load_store,
-                                 model_curves)
+                                 model_curves, resimulate)
 from slipfit.fits.solution_map import plot_solution_map, solution_map
 from slipfit.models.case import ApexState
 from slipfit.models.params import ModelConfig, Params
@@ -54,7 +55,7 @@ def store(tmp_path_factory):
     assert bad.status == "failed"
     fits = {"heel_1__tan": _store_json(ok, "tan"), "s_fail__fixed": _store_json(bad, "fixed")}
     for name, obj in fits.items():
-        _write(str(d / "fits" / f"{name}.json"), obj)
+        write_json(str(d / "fits" / f"{name}.json"), obj)
     rows = [{"subject_id": "heel_1", "model": "tan", "status": "solved", "reason": ""},
             {"subject_id": "s_fail", "model": "fixed", "status": "failed", "reason": CSV_REASON}]
     for row, obj in zip(rows, fits.values()):
@@ -121,6 +122,11 @@ def test_figure_curves_reproduce_the_stored_gait(store):
     sim = [e for e in gait.events if e["t"] <= gait.stride_time() + 1e-9]
     assert [(e["leg"], e["kind"]) for e in sim] == [(e["leg"], e["kind"]) for e in stored["events"]]
     assert max(abs(a["t"] - b["t"]) for a, b in zip(sim, stored["events"])) < 1e-6
+    # ... and so does an independent integrator (scipy DOP853, not the fit's own RK8 check)
+    ref = resimulate(stored, "dop853")
+    ref_ev = [e for e in ref.events if e["t"] <= ref.stride_time() + 1e-9]
+    assert [(e["leg"], e["kind"]) for e in ref_ev] == [(e["leg"], e["kind"]) for e in sim]
+    assert max(abs(a["t"] - b["t"]) for a, b in zip(ref_ev, sim)) < 1e-6
     # the figure draws these curves and names each model's R^2 from the fit
     subject = f.subject()
     fig = plot_subject_grf({"tan": curves}, ["R", "L"], subject.nondimensional_grf(),

@@ -71,11 +71,12 @@ def test_heeled_vs_barefoot_notebook(tmp_path, monkeypatch):
     assert len(solved) == len(res["fits"]) >= 2, [(f["condition"], f.get("message")) for f in res["fits"]]
     assert any(f["heel_cm"] == 0 for f in solved) and any(f["heel_cm"] > 0 for f in solved)
     for f in solved:
-        # the independent re-simulation returns to the same apex state after one stride
+        # the fit's verifying re-simulation (event-driven simulator) returned to the same apex
         assert f["periodicity_residual"] < PERIODIC_TOL, f
         # a symmetric tan-law stance moves its COP by exactly d (SPEC section 4)
         assert f["cop_displacement_l0"] == pytest.approx(f["d_l0"], abs=1e-5), f
-        # gamma = 2 pi / (n_gamma d), and the fitted values inside the law's bounds
+        # the table reports gamma by its SPEC definition (a consistency check of the table, not
+        # physics), and the fitted values lie inside the law's bounds
         assert f["gamma_per_l0"] == pytest.approx(2 * math.pi / (f["n_gamma"] * f["d_l0"]), rel=1e-9)
         assert 0 < f["d_l0"] <= 0.35 and 0 < f["theta_td_deg"] < 90 and f["k~"] > 0
     # the hypothesis' trends are computed numbers, and the verdict one of the computed outcomes
@@ -94,6 +95,7 @@ def test_stroke_cohort_notebook(tmp_path, monkeypatch):
     out = tmp_path / "out"
     res = json.loads((out / "stroke_results.json").read_text())
     assert res["fast"] is True and len(res["subjects"]) == 3
+    assert res["report_figures"], "the report wrote no figure"
     for fig in res["figures"] + res["report_figures"]:
         _nonempty_png(fig)
     # the thesis baseline recomputed from Table 4.6
