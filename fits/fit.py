@@ -120,10 +120,16 @@ def _free_list(free: Any) -> list[str] | None:
 #: re-simulation check rarely asks for a refinement, and an IPOPT iteration cap so that a start
 #: that does not converge fails fast (recorded with its reason; other starts go on).  CPU time of
 #: the process, not wall time: the answer must hardly depend on the machine's load (a cohort has
-#: its own per-fit wall-clock timeout).
+#: its own per-fit wall-clock timeout).  Optimality ``tol`` 1e-6 (the ocp layer's 1e-10 is for
+#: gaits; constraint violation stays 1e-10 and every solution is verified by re-simulation): a
+#: fit with more free quantities than targets has a flat valley of optima, where IPOPT spent
+#: hundreds of iterations for the last digits of stationarity (15 stroke fits, 1 start each:
+#: 187 s -> 33 s, the same errors).  MUMPS with the AMD ordering: half the time per iteration of
+#: its automatic choice on these KKT systems (measured: 8.5 vs 17 ms at 12 intervals per phase).
 FIT_SOLVE_DEFAULTS: dict[str, Any] = {"regularisation": FIT_REGULARISATION, "min_intervals": 12,
                                       "max_refinements": 1,
-                                      "ipopt": {"max_iter": 250, "max_cpu_time": 15.0}}
+                                      "ipopt": {"max_iter": 250, "max_cpu_time": 15.0, "tol": 1e-6,
+                                                "mumps_pivot_order": 0}}
 
 
 def _fit_solve_options(user: Mapping[str, Any] | None) -> dict[str, Any]:

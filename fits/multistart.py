@@ -6,9 +6,13 @@ start 1 the given start values; the others a scrambled Sobol (or Halton) sequenc
 ``seed`` over the free parameters' bounds (k~ and other positive scale parameters log-uniform).
 Same seed, same starts, same answer.
 
-Each later start is solved with the fit objective from the best solved trajectory so far, with
-its own parameter values (a cold IPOPT start); with ``fallback`` a failed start is retried from a
-forward-simulation guess of its own parameters.  A start that fails is recorded with the reason.
+Each later start is solved with the fit objective from the best solved trajectory so far
+(interpolated onto the fit's own mesh if the best needed a finer one), with its own parameter
+values (a cold IPOPT start, capped: :data:`SEEDED_START_IPOPT`).  A start that converges there but
+misses the verification is refined and verified if its objective beats the best; otherwise it is
+recorded ``"unverified"`` with its objective (a worse local optimum is not worth the finer mesh).
+With ``fallback`` a failed start is retried from a forward-simulation guess of its own
+parameters.  A start that fails is recorded with the reason.
 
 The NLP's keep-close-to-the-start regularisation is negligible in a fit
 (``slipfit.fits.fit.FIT_REGULARISATION``), so a solved start needs no refinement.
@@ -31,8 +35,9 @@ LOG_UNIFORM = ("k",)
 #: IPOPT caps of a start seeded from the best trajectory: an exploration, it fails fast (its
 #: record says so) rather than spend the time of the fit.  Iterations and CPU time of the
 #: process, not wall time, so that the answer hardly depends on the machine's load (a start
-#: whose IPOPT iterations degenerate into inertia corrections can take 0.5 s per iteration).
-SEEDED_START_IPOPT = {"max_iter": 80, "max_cpu_time": 2.5}
+#: whose IPOPT iterations degenerate into inertia corrections can take 0.25 s per iteration;
+#: 50 regular ones cost 0.4 s at 12 intervals per phase).
+SEEDED_START_IPOPT = {"max_iter": 50, "max_cpu_time": 1.5}
 
 
 @dataclass
@@ -140,8 +145,13 @@ def _rel_change(a: dict[str, float], b: dict[str, float]) -> float:
 
 
 def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params: Params, *,
-                base=None, fallback: bool = False, index: int = 0, gait_default: float | None = None) -> StartRecord:
-    """Solve one start (see the module docstring); returns its :class:`StartRecord`."""
+                base=None, fallback: bool = False, index: int = 0, gait_default: float | None = None,
+                best_objective: float = math.inf) -> StartRecord:
+    """Solve one start (see the module docstring); returns its :class:`StartRecord`.
+
+    A start seeded from ``base`` is explored on ``base``'s mesh with :data:`SEEDED_START_IPOPT`;
+    one that converges there without passing the verification is refined (and verified) only if
+    its objective beats ``best_objective``: a worse optimum is not worth the finer mesh."""
     t0 = time.perf_counter()
     hv = objective.hook_values()
     sym = problem.case.config.symmetric
@@ -158,9 +168,24 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
     iters = 0
     if base is not None:
         r = problem.solve(params, gv, warm=_seed_from(base, problem.free, free, values), hook_values=hv,
-                          ipopt=SEEDED_START_IPOPT)
+                          ipopt=SEEDED_START_IPOPT, refinements=0)
         iters += r.iterations
-        if not r.solved:
+        if not r.solved and problem.converged(r):
+            obj = float(r.objective) / objective.scale
+            if obj < best_objective:
+                vr = r.gait.periodicity_residual() if r.gait is not None else None
+                r = problem.solve(r.params, float(r.apex.vx) if r.apex is not None else gv, warm=r,
+                                  hook_values=hv)
+                iters += r.iterations
+                if not r.solved:
+                    reasons.append(f"converged on the fit mesh (objective {obj:.4g}, re-simulation "
+                                   f"periodic to {vr:.1e}); refined: {r.status}: {r.message}")
+            else:  # a worse local optimum: recorded, not refined, so not verified
+                return StartRecord(index, start, "unverified", obj, _values_of(r, free),
+                                   reason=f"converged on the fit mesh to objective {obj:.4g}, not "
+                                   f"below the best {best_objective:.4g}, so not refined: {r.message}",
+                                   iterations=iters, wall_s=time.perf_counter() - t0)
+        elif not r.solved:
             reasons.append(f"from the best trajectory: {r.status}: {r.message}")
     if r is None or (not r.solved and fallback):
         used_fallback = base is not None
@@ -233,11 +258,23 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
                 best, best_obj = rec.result, rec.objective
         records.append(rec)
         rows = rows[:max(n_starts - 1, 0)]
+    seed_of = _exploration_base(problem, best)
     for row in rows:
         i = len(records)
-        rec = solve_start(problem, objective, free, row, base_params, base=best, fallback=fallback,
-                          index=i, gait_default=gait_default)
+        rec = solve_start(problem, objective, free, row, base_params, base=seed_of, fallback=fallback,
+                          index=i, gait_default=gait_default, best_objective=best_obj)
         records.append(rec)
         if rec.status == "solved" and rec.objective < best_obj:
             best, best_obj = rec.result, rec.objective
+            seed_of = _exploration_base(problem, best)
     return records
+
+
+def _exploration_base(problem, best):
+    """What seeded starts start from: ``best`` itself on the problem's own mesh; a best that
+    needed a refined mesh is interpolated back onto the problem's mesh (an exploration costs
+    2-4x less per iteration there; a promising start is refined by :func:`solve_start`)."""
+    if best is None or best.gait is None or not best.gait.ok:
+        return best
+    point = problem.warm_point(best.gait, best.params)
+    return best if list(point.mesh) == list(best.mesh) else point

@@ -12,8 +12,13 @@ simulation from them has nothing to offer IPOPT.  Instead:
    template's own outputs and curves (s = 0: the template is the optimum) and the subject's
    (s = 1), s marched from 0 to 1 with warm starts, halving the step on failure.  Targets blend
    geometrically (they are positive), curve coefficients and stance times linearly.  Every step
-   is a solve of the same built NLP with new NLP parameter values, verified by re-simulation
-   (a point whose re-simulation disagrees is not a safe base for the next step).
+   is a solve of the same built NLP with new NLP parameter values, capped
+   (:data:`CONTINUATION_JUMP_IPOPT`, :data:`CONTINUATION_STEP_IPOPT`: an unconverged step is
+   halved rather than ground out) and accepted when its re-simulation walks the same gait
+   (:meth:`slipfit.ocp.solve.GaitProblem.converged`: within 100x the verification tolerances,
+   a mesh's discretisation error).  A step whose optimum the mesh cannot represent (the
+   re-simulation falls or is far off) is tried again on a mesh twice as fine.  The result at
+   s = 1 must pass the verification, on a mesh twice as fine if it missed on its own.
 """
 from __future__ import annotations
 
@@ -31,6 +36,16 @@ from .objective import FitObjective, curve_coefficients
 TEMPLATE_VALUES: dict[str, float] = {"k": 20.0, "td_angle": 0.35, "mu": 0.0, "d": 0.1,
                                      "n_gamma": 4.0, "u_td": 0.0, "rho": 0.3}
 TEMPLATE_APEX_SPEED = 0.35
+
+#: IPOPT caps of a continuation step: a warm-started small step converges in a few dozen
+#: iterations; one that does not is halved rather than ground out.  The iteration cap is the
+#: one that acts (deterministic); the CPU-time cap, 2-3x what the iterations cost at 24
+#: intervals per phase, only stops degenerate iterations (two busy processes on 2 cores slow
+#: each other's CPU time by up to 1.5x).
+CONTINUATION_STEP_IPOPT = {"max_iter": 80, "max_cpu_time": 5.0}
+#: ... and of the first step, the whole way from the template to the data (s = 0 -> 1): for
+#: most subjects the one solve needed; a larger cap than a step's (measured over the cohort).
+CONTINUATION_JUMP_IPOPT = {"max_iter": 200, "max_cpu_time": 10.0}
 
 _TEMPLATES: dict[tuple, GaitResult | None] = {}
 
@@ -116,19 +131,37 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, params: Pa
     while s < 1.0 and n < max_solves:
         nxt = min(1.0, s + step)
         va = float(cur.apex.vx) if problem.gait_free or "apex_speed" in problem.case.free else gait_value
-        res = problem.solve(cur.params, va, warm=cur, warm_duals=False,
-                            hook_values=blend_hook_values(h0, h1, nxt))
-        n += 1  # primal warm start only: stale duals of the previous targets cost more (measured)
-        if res.solved:
+        # primal warm start only: stale duals of the previous targets cost more (measured)
+        hv = blend_hook_values(h0, h1, nxt)
+        cap = CONTINUATION_JUMP_IPOPT if n == 1 else CONTINUATION_STEP_IPOPT
+        res = problem.solve(cur.params, va, warm=cur, warm_duals=False, hook_values=hv, ipopt=cap,
+                            refinements=0)
+        n += 1
+        if res.status == "failed_verification" and not problem.converged(res):
+            # IPOPT converged to a gait this mesh cannot represent: the step again on a mesh
+            # twice as fine, from the last accepted step's gait (nearly feasible there; the
+            # failed step's re-simulation can be far off and made IPOPT degenerate, measured)
+            finer = problem.warm_point(cur.gait, cur.params, [2 * m for m in cur.mesh])
+            res = problem.solve(cur.params, va, warm=finer, hook_values=hv, ipopt=cap, refinements=0)
+            n += 1
+        if problem.converged(res):
             s, cur = nxt, res
             step = min(2 * step, 1.0)
         else:
-            step /= 2
+            step = (nxt - s) / 2  # of the step tried (it may have been clipped at s = 1)
             if step < min_step:
                 return None, (f"target continuation stalled at s = {s:.3g} (step {2 * step:.3g}): "
                               f"{res.status}: {res.message}")
     if s < 1.0:
         return None, f"target continuation: {n} solves reached s = {s:.3g} only"
+    if not cur.solved:  # converged on the mesh but not verified: on a finer one from its gait
+        va = float(cur.apex.vx) if problem.gait_free or "apex_speed" in problem.case.free else gait_value
+        finer = problem.warm_point(cur.gait, cur.params, [2 * m for m in cur.mesh])
+        res = problem.solve(cur.params, va, warm=finer, hook_values=h1, refinements=0)
+        n += 1
+        if not res.solved:
+            return None, f"target continuation reached s = 1; verification: {res.status}: {res.message}"
+        cur = res
     return cur, f"template gait + target continuation ({n} solves)"
 
 

@@ -23,6 +23,10 @@ from .phases import phase_plan
 from .simguess import find_walking_start, guess_from_gait
 from .transcription import GaitNLP, ObjectiveHook
 
+#: How far outside the verification tolerances a converged solve may be and still count as
+#: :meth:`GaitProblem.converged` (the mesh's discretisation error, not a different gait).
+NEAR_TOLERANCE = 100.0
+
 SOLVED_IPOPT = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Feasible_Point_Found")  # all still verified
 INFEASIBLE_IPOPT = ("Infeasible_Problem_Detected", "Restoration_Failed",
                     "Search_Direction_Becomes_Too_Small")
@@ -222,20 +226,51 @@ class GaitProblem:
                                   apex_speed=kw.get("apex_speed"), energy=kw.get("energy"),
                                   apex=c.apex)
 
+    def converged(self, result: GaitResult) -> bool:
+        """``result`` is solved, or IPOPT converged and its re-simulation walks the same gait,
+        missing this problem's verification tolerances by at most :data:`NEAR_TOLERANCE` times
+        (a mesh a little too coarse): good as a warm start, never returned as solved."""
+        if result.solved:
+            return True
+        opts = self.options
+        return (result.status == "failed_verification" and result.gait is not None and result.gait.ok
+                and result.event_error is not None and result.periodicity_residual is not None
+                and result.event_error <= NEAR_TOLERANCE * opts.event_tol
+                and result.periodicity_residual <= NEAR_TOLERANCE * opts.periodic_tol)
+
+    def warm_point(self, gait: Gait, params: Params | None = None,
+                   mesh: list[int] | None = None) -> GaitResult:
+        """An unsolved starting point (status ``"guess"``): ``gait`` (simulated) interpolated
+        onto ``mesh`` (intervals per phase; default: the mesh this problem would choose for it).
+        Use it as ``warm`` of :meth:`solve` to start on another mesh than a result's."""
+        c = self.case
+        params = params or c.params
+        guess = guess_from_gait(gait, self.plan, c.config.cop)
+        if mesh is None:
+            mesh = mesh_for(params, [p.T for p in guess.phases], self.options)
+        mesh = [min(int(n), self.options.max_intervals) for n in mesh]
+        nlp = build_nlp(c, self.free, self.gait_free, mesh, self.options, self.hook, self.hook_key)
+        return GaitResult("guess", "starting point from a simulated gait", c, params, gait=gait,
+                          mesh=list(mesh), nlp=nlp, x=initial_point(nlp, guess, params))
+
     def solve(self, params: Params | None = None, gait_value: float | None = None, *,
               warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
               guess_gait: Gait | None = None, warm_duals: bool = True,
-              homotopy: bool = True, ipopt: Mapping[str, Any] | None = None) -> GaitResult:
+              homotopy: bool = True, ipopt: Mapping[str, Any] | None = None,
+              refinements: int | None = None) -> GaitResult:
         """Solve for ``params`` (default: the case's) and ``gait_value``.
 
         ``warm``: start from that result (primal and, with ``warm_duals``, dual values and IPOPT's
         warm-start options).  Without ``warm``, the guess is a forward simulation; if the solve
         then fails, ``homotopy`` continues from an easier gait of the same laws (see
         :func:`slipfit.ocp.continuation.homotopy_start`).  ``ipopt``: IPOPT options for this
-        solve only (on top of the problem's), e.g. a tighter ``max_wall_time``.
+        solve only (on top of the problem's), e.g. a tighter ``max_wall_time``.  ``refinements``:
+        mesh doublings allowed for this solve (default: the options' ``max_refinements``; 0 for
+        an exploratory solve whose result is only a warm start, see :meth:`converged`).
         """
         res = self._solve(params, gait_value, warm=warm, hook_values=hook_values,
-                          guess_gait=guess_gait, warm_duals=warm_duals, ipopt=ipopt)
+                          guess_gait=guess_gait, warm_duals=warm_duals, ipopt=ipopt,
+                          refinements=refinements)
         if res.solved or warm is not None or not homotopy:
             return res
         from .continuation import homotopy_solve
@@ -250,7 +285,7 @@ class GaitProblem:
     def _solve(self, params: Params | None = None, gait_value: float | None = None, *,
                warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
                guess_gait: Gait | None = None, warm_duals: bool = True,
-               ipopt: Mapping[str, Any] | None = None) -> GaitResult:
+               ipopt: Mapping[str, Any] | None = None, refinements: int | None = None) -> GaitResult:
         c = self.case
         params = params or c.params
         gv = c.gait_value if gait_value is None else gait_value
@@ -278,7 +313,8 @@ class GaitProblem:
             nlp = build_nlp(c, self.free, self.gait_free, mesh, opts, self.hook, self.hook_key)
         iterations = 0
         ipopt_wall = 0.0
-        for attempt in range(opts.max_refinements + 1):
+        n_refine = opts.max_refinements if refinements is None else max(int(refinements), 0)
+        for attempt in range(n_refine + 1):
             pvec = nlp.parameter_vector(params, gv, hook_values)
             if x0 is None:
                 if guess is None:
@@ -330,7 +366,7 @@ class GaitProblem:
             last = GaitResult("failed_verification", "; ".join(failed), apex=apex, gait=gait,
                               event_error=ev_err, periodicity_residual=per,
                               wall_s=time.perf_counter() - t_start, **common)
-            if attempt == opts.max_refinements or min(mesh) >= opts.max_intervals \
+            if attempt == n_refine or min(mesh) >= opts.max_intervals \
                     or (not gait.ok and gait0 is None):
                 return last
             # error estimate failed: refine the mesh and re-solve from the re-simulated gait
