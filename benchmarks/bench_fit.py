@@ -2,7 +2,7 @@
 
 Prints, in one process:
 
-- the cold fit (first fit of the process: builds the template and fit NLPs, ~3 s each),
+- the cold fit (first fit of the process: builds the template and fit NLPs),
 - the same fit again (NLPs built: what every further subject of a cohort costs),
 - the baseline: the same subject with 1 start; the ratio says what the 7 extra starts cost.
 

@@ -19,6 +19,11 @@ simulation from them has nothing to offer IPOPT.  Instead:
    a mesh's discretisation error).  A step whose optimum the mesh cannot represent (the
    re-simulation falls or is far off) is tried again on a mesh twice as fine.  The result at
    s = 1 must pass the verification, on a mesh twice as fine if it missed on its own.
+3. If that fails from both templates (at the template speed and at the subject's), the
+   **careful continuation**: every step verified to the tolerances (refining the mesh inside the
+   step), uncapped, with the ocp layer's IPOPT settings (:data:`CAREFUL_IPOPT`).  Slower; the
+   fast path finds a solved start for all 15 stroke subjects, the careful one is what some
+   noise-free synthetic subjects need (a coarse-mesh optimum that is not the physical gait).
 """
 from __future__ import annotations
 
@@ -46,6 +51,10 @@ CONTINUATION_STEP_IPOPT = {"max_iter": 80, "max_cpu_time": 5.0}
 #: ... and of the first step, the whole way from the template to the data (s = 0 -> 1): for
 #: most subjects the one solve needed; a larger cap than a step's (measured over the cohort).
 CONTINUATION_JUMP_IPOPT = {"max_iter": 200, "max_cpu_time": 10.0}
+
+#: IPOPT settings of the careful continuation: the ocp layer's (optimality to 1e-10, MUMPS's
+#: automatic ordering) and the fit's iteration cap (fits/fit.py) per solve.
+CAREFUL_IPOPT = {"tol": 1e-10, "mumps_pivot_order": 7}
 
 _TEMPLATES: dict[tuple, GaitResult | None] = {}
 
@@ -117,11 +126,16 @@ def blend_hook_values(h0: dict[str, Any], h1: dict[str, Any], s: float) -> dict[
 
 def continuation_solve(problem: GaitProblem, objective: FitObjective, params: Params,
                        gait_value: float, template: GaitResult, *, min_step: float = 1 / 32,
-                       max_solves: int = 20) -> tuple[GaitResult | None, str]:
+                       max_solves: int = 20, careful: bool = False) -> tuple[GaitResult | None, str]:
     """Solve the fit NLP from ``template`` by target continuation (see the module docstring).
 
     ``params`` are the template's parameters (fixed ones the subject's); returns the solved
-    result at s = 1 (or None) and a one-line report."""
+    result at s = 1 (or None) and a one-line report.  ``careful``: every step uncapped, with
+    :data:`CAREFUL_IPOPT`, verified to the tolerances and refined where it misses them (slower;
+    the fallback when the fast path fails)."""
+    if careful:
+        return _careful_continuation(problem, objective, params, gait_value, template,
+                                     min_step, max_solves)
     h1 = objective.hook_values()
     h0 = gait_hook_values(objective, template.gait)
     cur = problem.solve(params, gait_value, guess_gait=template.gait, hook_values=h0, homotopy=False)
@@ -139,10 +153,12 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, params: Pa
         n += 1
         if res.status == "failed_verification" and not problem.converged(res):
             # IPOPT converged to a gait this mesh cannot represent: the step again on a mesh
-            # twice as fine, from the last accepted step's gait (nearly feasible there; the
-            # failed step's re-simulation can be far off and made IPOPT degenerate, measured)
-            finer = problem.warm_point(cur.gait, cur.params, [2 * m for m in cur.mesh])
-            res = problem.solve(cur.params, va, warm=finer, hook_values=hv, ipopt=cap, refinements=0)
+            # twice as fine, from the failed step's re-simulated gait (the physical gait near
+            # the optimum) or, if that fell, the last accepted step's; capped as a step
+            src = res.gait if res.gait is not None and res.gait.ok else cur.gait
+            finer = problem.warm_point(src, cur.params, [2 * m for m in cur.mesh])
+            res = problem.solve(cur.params, va, warm=finer, hook_values=hv,
+                                ipopt=CONTINUATION_STEP_IPOPT, refinements=0)
             n += 1
         if problem.converged(res):
             s, cur = nxt, res
@@ -165,6 +181,33 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, params: Pa
     return cur, f"template gait + target continuation ({n} solves)"
 
 
+def _careful_continuation(problem, objective, params, gait_value, template, min_step, max_solves):
+    h1 = objective.hook_values()
+    h0 = gait_hook_values(objective, template.gait)
+    cur = problem.solve(params, gait_value, guess_gait=template.gait, hook_values=h0, homotopy=False,
+                        ipopt=CAREFUL_IPOPT)
+    if not cur.solved:
+        return None, f"template gait as the fit's start: {cur.status}: {cur.message}"
+    s, step, n = 0.0, 1.0, 1
+    while s < 1.0 and n < max_solves:
+        nxt = min(1.0, s + step)
+        va = float(cur.apex.vx) if problem.gait_free or "apex_speed" in problem.case.free else gait_value
+        res = problem.solve(cur.params, va, warm=cur, warm_duals=False, ipopt=CAREFUL_IPOPT,
+                            hook_values=blend_hook_values(h0, h1, nxt))
+        n += 1
+        if res.solved:
+            s, cur = nxt, res
+            step = min(2 * step, 1.0)
+        else:
+            step = (nxt - s) / 2
+            if step < min_step:
+                return None, (f"careful target continuation stalled at s = {s:.3g}: "
+                              f"{res.status}: {res.message}")
+    if s < 1.0:
+        return None, f"careful target continuation: {n} solves reached s = {s:.3g} only"
+    return cur, f"template gait + careful target continuation ({n} solves)"
+
+
 def first_start(problem: GaitProblem, objective: FitObjective, base: Params,
                 free_names: Sequence[str], gait_default: float, apex_free: bool
                 ) -> tuple[GaitResult | None, Params, float, str]:
@@ -174,17 +217,20 @@ def first_start(problem: GaitProblem, objective: FitObjective, base: Params,
     config = problem.case.config
     tp = template_params(base, free_names)
     reports = []
-    for va in ([TEMPLATE_APEX_SPEED, gait_default] if apex_free else [gait_default]):
-        if not (va > 0 and math.isfinite(va)):
-            continue
-        tmpl = template_gait(config, tp, va)
-        if tmpl is None:
-            reports.append(f"no template gait at apex speed {va:.3g}")
-            continue
-        res, rep = continuation_solve(problem, objective, tmpl.params, float(tmpl.apex.vx), tmpl)
-        if res is not None:
-            return res, tp, va, rep
-        reports.append(rep)
-        if not apex_free or abs(va - gait_default) < 1e-12:
-            break
+    speeds = [va for va in ([TEMPLATE_APEX_SPEED, gait_default] if apex_free else [gait_default])
+              if va > 0 and math.isfinite(va)]
+    if len(speeds) == 2 and abs(speeds[0] - speeds[1]) < 1e-12:
+        speeds = speeds[:1]
+    for careful in (False, True):
+        for va in speeds:
+            tmpl = template_gait(config, tp, va)
+            if tmpl is None:
+                if not careful:
+                    reports.append(f"no template gait at apex speed {va:.3g}")
+                continue
+            res, rep = continuation_solve(problem, objective, tmpl.params, float(tmpl.apex.vx), tmpl,
+                                          careful=careful)
+            if res is not None:
+                return res, tp, va, rep
+            reports.append(rep)
     return None, tp, gait_default, "; ".join(reports)

@@ -94,6 +94,36 @@ def test_starts_are_seeded_and_within_bounds():
     assert 2 <= np.sum(a[1:, 0] < math.sqrt(1000)) <= 5
 
 
+def test_multistart_records_are_consistent_and_repeatable():
+    """8 starts of a stroke subject: every start is solved, failed (with its reason) or
+    unverified (a local optimum on the fit mesh whose objective is not below the best, so not
+    refined); the best is the least objective of the solved starts and its gait is periodic under
+    an independent DOP853 re-simulation; the same seed gives the same answer."""
+    from slipfit.fits.cohort import subject_options
+    from slipfit.fits.datasets import stroke_cohort
+    from slipfit.models.simulate import simulate
+
+    s = stroke_cohort()[0]
+    runs = [fit(s, **subject_options(s, "omega2", starts=8)) for _ in range(2)]
+    res = runs[0]
+    assert res.solved, res.message
+    assert len(res.starts) == 8
+    solved = [r for r in res.starts if r.status == "solved"]
+    best = min(r.objective for r in solved)
+    for r in res.starts:
+        assert r.status in ("solved", "failed", "unverified"), r.status
+        if r.status != "solved":
+            assert r.reason
+        if r.status == "unverified":
+            assert r.objective >= best
+    assert res.solver_stats()["best_start"] == min(solved, key=lambda r: r.objective).index
+    g = simulate(res.best.case.config, res.params, res.best.apex, 2, method="dop853")
+    assert g.ok and g.periodicity_residual() < 1e-6
+    again = runs[1]
+    assert [r.status for r in again.starts] == [r.status for r in res.starts]
+    assert [r.objective for r in again.starts] == [r.objective for r in res.starts]
+
+
 def test_cli_parser_registers_fit():
     parser = argparse.ArgumentParser()
     add_fit_parser(parser.add_subparsers(dest="command"))

@@ -192,3 +192,47 @@ def test_cli_solve_writes_spec_result(tmp_path):
     kinds = [e["kind"] for e in r["events"]]
     assert kinds.count("TD") == 2 and kinds.count("LO") == 2  # one full stride
     assert r["events"][0]["t"] == 0.0
+
+
+def test_warm_point_on_a_finer_mesh_gives_the_same_gait():
+    """A solved gait interpolated onto a mesh twice as fine (``warm_point``) re-solves to the same
+    gait: the apex agrees to the verification tolerance, and the independent DOP853
+    re-simulation matches the finer NLP's events."""
+    prob = GaitProblem(cases.asymmetric_omega2_case())
+    res = prob.solve()
+    assert res.solved
+    finer = prob.warm_point(res.gait, res.params, [2 * m for m in res.mesh])
+    assert finer.status == "guess" and finer.mesh == [2 * m for m in res.mesh]
+    again = prob.solve(warm=finer, refinements=0)
+    assert again.solved, again.message
+    assert again.mesh == finer.mesh
+    assert abs(again.apex.y - res.apex.y) < 1e-6
+    assert abs(again.apex.vx - res.apex.vx) < 1e-6
+    _assert_nlp_matches_simulation(again)
+
+
+@pytest.mark.parametrize("event_tol, periodic_tol", [(1e-5, 1e-6), (1e-9, 1e-12)])
+def test_no_refinement_allowed_returns_the_coarse_verdict(event_tol, periodic_tol):
+    """With ``refinements=0`` a mesh too coarse for the tolerances is reported, not refined; the
+    verdict ``converged`` (within 100x the tolerances) agrees with an independent DOP853 event
+    comparison: near at the default tolerances, far at tight ones."""
+    case = cases.asymmetric_omega2_case()
+    prob = GaitProblem(case, options={"n_intervals": 3, "event_tol": event_tol,
+                                      "periodic_tol": periodic_tol})
+    res = prob.solve(refinements=0, homotopy=False)
+    assert res.mesh == [3] * len(res.mesh)
+    assert res.status == "failed_verification", res.message
+    g, evs = _independent_events(res)
+    worst = 0.0
+    i = 0
+    for ne in res.nlp_values["events"]:
+        while not (evs[i]["kind"] == ne["kind"] and evs[i]["leg"] == ne["leg"]):
+            i += 1
+        worst = max(worst, abs(evs[i]["t"] - ne["t"]), abs(evs[i]["p"] - ne["p"]))
+        i += 1
+    assert worst > event_tol  # the coarse mesh really misses the tolerance
+    near = worst <= 100 * event_tol and g.periodicity_residual() <= 100 * periodic_tol
+    assert near == (event_tol > 1e-6)  # both verdicts are exercised
+    assert prob.converged(res) == near
+    fine = GaitProblem(case).solve()
+    assert fine.solved and prob.converged(fine)
