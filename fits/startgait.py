@@ -133,79 +133,71 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, params: Pa
     result at s = 1 (or None) and a one-line report.  ``careful``: every step uncapped, with
     :data:`CAREFUL_IPOPT`, verified to the tolerances and refined where it misses them (slower;
     the fallback when the fast path fails)."""
-    if careful:
-        return _careful_continuation(problem, objective, params, gait_value, template,
-                                     min_step, max_solves)
+    name = "careful target continuation" if careful else "target continuation"
+    step_solve = _careful_step if careful else _fast_step
     h1 = objective.hook_values()
     h0 = gait_hook_values(objective, template.gait)
-    cur = problem.solve(params, gait_value, guess_gait=template.gait, hook_values=h0, homotopy=False)
+    cur = problem.solve(params, gait_value, guess_gait=template.gait, hook_values=h0, homotopy=False,
+                        ipopt=CAREFUL_IPOPT if careful else None)
     if not cur.solved:
         return None, f"template gait as the fit's start: {cur.status}: {cur.message}"
     s, step, n = 0.0, 1.0, 1
     while s < 1.0 and n < max_solves:
         nxt = min(1.0, s + step)
-        va = float(cur.apex.vx) if problem.gait_free or "apex_speed" in problem.case.free else gait_value
-        # primal warm start only: stale duals of the previous targets cost more (measured)
-        hv = blend_hook_values(h0, h1, nxt)
-        cap = CONTINUATION_JUMP_IPOPT if n == 1 else CONTINUATION_STEP_IPOPT
-        res = problem.solve(cur.params, va, warm=cur, warm_duals=False, hook_values=hv, ipopt=cap,
-                            refinements=0)
-        n += 1
-        if res.status == "failed_verification" and not problem.converged(res):
-            # IPOPT converged to a gait this mesh cannot represent: the step again on a mesh
-            # twice as fine, from the failed step's re-simulated gait (the physical gait near
-            # the optimum) or, if that fell, the last accepted step's; capped as a step
-            src = res.gait if res.gait is not None and res.gait.ok else cur.gait
-            finer = problem.warm_point(src, cur.params, [2 * m for m in cur.mesh])
-            res = problem.solve(cur.params, va, warm=finer, hook_values=hv,
-                                ipopt=CONTINUATION_STEP_IPOPT, refinements=0)
-            n += 1
-        if problem.converged(res):
+        res, accepted, used = step_solve(problem, cur, _apex_speed(problem, cur, gait_value),
+                                         blend_hook_values(h0, h1, nxt), first=n == 1)
+        n += used
+        if accepted:
             s, cur = nxt, res
             step = min(2 * step, 1.0)
         else:
             step = (nxt - s) / 2  # of the step tried (it may have been clipped at s = 1)
             if step < min_step:
-                return None, (f"target continuation stalled at s = {s:.3g} (step {2 * step:.3g}): "
+                return None, (f"{name} stalled at s = {s:.3g} (step {2 * step:.3g}): "
                               f"{res.status}: {res.message}")
     if s < 1.0:
-        return None, f"target continuation: {n} solves reached s = {s:.3g} only"
+        return None, f"{name}: {n} solves reached s = {s:.3g} only"
     if not cur.solved:  # converged on the mesh but not verified: on a finer one from its gait
-        va = float(cur.apex.vx) if problem.gait_free or "apex_speed" in problem.case.free else gait_value
         finer = problem.warm_point(cur.gait, cur.params, [2 * m for m in cur.mesh])
-        res = problem.solve(cur.params, va, warm=finer, hook_values=h1, refinements=0)
+        res = problem.solve(cur.params, _apex_speed(problem, cur, gait_value), warm=finer,
+                            hook_values=h1, refinements=0)
         n += 1
         if not res.solved:
-            return None, f"target continuation reached s = 1; verification: {res.status}: {res.message}"
+            return None, f"{name} reached s = 1; verification: {res.status}: {res.message}"
         cur = res
-    return cur, f"template gait + target continuation ({n} solves)"
+    return cur, f"template gait + {name} ({n} solves)"
 
 
-def _careful_continuation(problem, objective, params, gait_value, template, min_step, max_solves):
-    h1 = objective.hook_values()
-    h0 = gait_hook_values(objective, template.gait)
-    cur = problem.solve(params, gait_value, guess_gait=template.gait, hook_values=h0, homotopy=False,
+def _apex_speed(problem: GaitProblem, cur: GaitResult, gait_value: float) -> float:
+    """The gait value of the next step: the current apex speed when it is free."""
+    free = problem.gait_free or "apex_speed" in problem.case.free
+    return float(cur.apex.vx) if free else gait_value
+
+
+def _fast_step(problem: GaitProblem, cur: GaitResult, va: float, hv: dict[str, Any], *,
+               first: bool) -> tuple[GaitResult, bool, int]:
+    """One capped step on ``cur``'s mesh: ``(result, accepted, solves used)``."""
+    # primal warm start only: stale duals of the previous targets cost more (measured)
+    res = problem.solve(cur.params, va, warm=cur, warm_duals=False, hook_values=hv, refinements=0,
+                        ipopt=CONTINUATION_JUMP_IPOPT if first else CONTINUATION_STEP_IPOPT)
+    if res.status != "failed_verification" or problem.converged(res):
+        return res, problem.converged(res), 1
+    # IPOPT converged to a gait this mesh cannot represent: the step again on a mesh twice as
+    # fine, from the failed step's re-simulated gait (the physical gait near the optimum) or, if
+    # that fell, the last accepted step's; capped as a step
+    src = res.gait if res.gait is not None and res.gait.ok else cur.gait
+    finer = problem.warm_point(src, cur.params, [2 * m for m in cur.mesh])
+    res = problem.solve(cur.params, va, warm=finer, hook_values=hv, ipopt=CONTINUATION_STEP_IPOPT,
+                        refinements=0)
+    return res, problem.converged(res), 2
+
+
+def _careful_step(problem: GaitProblem, cur: GaitResult, va: float, hv: dict[str, Any], *,
+                  first: bool) -> tuple[GaitResult, bool, int]:
+    """One uncapped step, verified (mesh refined inside the solve if needed)."""
+    res = problem.solve(cur.params, va, warm=cur, warm_duals=False, hook_values=hv,
                         ipopt=CAREFUL_IPOPT)
-    if not cur.solved:
-        return None, f"template gait as the fit's start: {cur.status}: {cur.message}"
-    s, step, n = 0.0, 1.0, 1
-    while s < 1.0 and n < max_solves:
-        nxt = min(1.0, s + step)
-        va = float(cur.apex.vx) if problem.gait_free or "apex_speed" in problem.case.free else gait_value
-        res = problem.solve(cur.params, va, warm=cur, warm_duals=False, ipopt=CAREFUL_IPOPT,
-                            hook_values=blend_hook_values(h0, h1, nxt))
-        n += 1
-        if res.solved:
-            s, cur = nxt, res
-            step = min(2 * step, 1.0)
-        else:
-            step = (nxt - s) / 2
-            if step < min_step:
-                return None, (f"careful target continuation stalled at s = {s:.3g}: "
-                              f"{res.status}: {res.message}")
-    if s < 1.0:
-        return None, f"careful target continuation: {n} solves reached s = {s:.3g} only"
-    return cur, f"template gait + careful target continuation ({n} solves)"
+    return res, res.solved, 1
 
 
 def first_start(problem: GaitProblem, objective: FitObjective, base: Params,
