@@ -174,8 +174,7 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
             obj = float(r.objective) / objective.scale
             if obj < best_objective:
                 vr = r.gait.periodicity_residual() if r.gait is not None else None
-                r = problem.solve(r.params, float(r.apex.vx) if r.apex is not None else gv, warm=r,
-                                  hook_values=hv)
+                r = problem.refined(r, float(r.apex.vx), hook_values=hv)
                 iters += r.iterations
                 if not r.solved:
                     reasons.append(f"converged on the fit mesh (objective {obj:.4g}, re-simulation "

@@ -158,9 +158,7 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, params: Pa
     if s < 1.0:
         return None, f"{name}: {n} solves reached s = {s:.3g} only"
     if not cur.solved:  # converged on the mesh but not verified: on a finer one from its gait
-        finer = problem.warm_point(cur.gait, cur.params, [2 * m for m in cur.mesh])
-        res = problem.solve(cur.params, _apex_speed(problem, cur, gait_value), warm=finer,
-                            hook_values=h1, refinements=0)
+        res = problem.refined(cur, _apex_speed(problem, cur, gait_value), hook_values=h1)
         n += 1
         if not res.solved:
             return None, f"{name} reached s = 1; verification: {res.status}: {res.message}"
@@ -184,11 +182,11 @@ def _fast_step(problem: GaitProblem, cur: GaitResult, va: float, hv: dict[str, A
         return res, problem.converged(res), 1
     # IPOPT converged to a gait this mesh cannot represent: the step again on a mesh twice as
     # fine, from the failed step's re-simulated gait (the physical gait near the optimum) or, if
-    # that fell, the last accepted step's; capped as a step
-    src = res.gait if res.gait is not None and res.gait.ok else cur.gait
-    finer = problem.warm_point(src, cur.params, [2 * m for m in cur.mesh])
-    res = problem.solve(cur.params, va, warm=finer, hook_values=hv, ipopt=CONTINUATION_STEP_IPOPT,
-                        refinements=0)
+    # that fell, from the last accepted step; capped as a step
+    if res.gait is not None and res.gait.ok:
+        res = problem.refined(res, va, hook_values=hv, ipopt=CONTINUATION_STEP_IPOPT)
+    else:
+        res = problem.refined(cur, va, hook_values=hv, ipopt=CONTINUATION_STEP_IPOPT)
     return res, problem.converged(res), 2
 
 

@@ -253,6 +253,15 @@ class GaitProblem:
         return GaitResult("guess", "starting point from a simulated gait", c, params, gait=gait,
                           mesh=list(mesh), nlp=nlp, x=initial_point(nlp, guess, params))
 
+    def refined(self, result: GaitResult, gait_value: float, *,
+                hook_values: dict[str, Any] | None = None,
+                ipopt: Mapping[str, Any] | None = None) -> GaitResult:
+        """``result`` (converged; its re-simulation walks) solved again on a mesh twice as fine,
+        from its re-simulated gait and parameters, without further refinement."""
+        finer = self.warm_point(result.gait, result.params, [2 * m for m in result.mesh])
+        return self.solve(result.params, gait_value, warm=finer, hook_values=hook_values,
+                          ipopt=ipopt, refinements=0)
+
     def solve(self, params: Params | None = None, gait_value: float | None = None, *,
               warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
               guess_gait: Gait | None = None, warm_duals: bool = True,
