@@ -30,7 +30,8 @@ def one_run(out: Path, workers: int, args: argparse.Namespace) -> tuple[float, p
     print(f"\n{workers} worker(s): total wall {wall:.1f} s; " +
           ", ".join(f"{k} {v}" for k, v in sorted(run.statuses.items())))
     for _, r in run.table.iterrows():
-        print(f"  {r.subject_id:10s} {r.status:8s} {r.wall_s:8.2f} s   objective {r.fit_objective!s:>12.10}")
+        obj = f"{r.fit_objective:.4g}" if pd.notna(r.fit_objective) else "-"
+        print(f"  {r.subject_id:10s} {r.status:8s} {r.wall_s:8.2f} s   objective {obj:>11}")
     return wall, run.table
 
 
