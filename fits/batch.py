@@ -214,9 +214,9 @@ def run_one(task: FitTask) -> dict[str, Any]:
             doc["message"] = (f"timeout: IPOPT stopped at its {task.timeout_s:g} s wall-time limit "
                               f"(max_wall_time); the fit's own result: {doc['status']}: {doc['message']}")
             doc["status"] = "timeout"
-    except FitTimeout:
+    except FitTimeout as exc:  # raised by the mechanism call_with_timeout chose, naming it
         wall = time.perf_counter() - t0
-        kind = "alarm" if threading.current_thread() is threading.main_thread() else "thread"
+        kind = str(exc.args[0]) if exc.args else "none"
         doc = _empty_doc(wall)
         doc["status"] = "timeout"
         # the wall time goes to batch.wall_s: the message stays the same from run to run

@@ -37,6 +37,7 @@ import numpy as np
 import pandas as pd
 
 from .batch import FitTask, run_tasks
+from .metrics import GOOD_ERROR_PCT, median_and_share
 from .store import CohortStore, fit_row, now_iso, write_json_atomic, write_text_atomic
 from .subject import Subject
 
@@ -395,8 +396,9 @@ def _split_done(store: CohortStore, tasks: Sequence[FitTask]):
     docs: dict[tuple[str, str], dict[str, Any]] = {}
     pending, skipped = [], []
     for t in tasks:
-        if store.is_done(t.subject_id, t.model_variant, t.options):
-            docs[t.key] = store.read_fit(t.subject_id, t.model_variant)
+        doc = store.final_fit(t.subject_id, t.model_variant, t.options)
+        if doc is not None:
+            docs[t.key] = doc
             skipped.append(t.key)
         else:
             pending.append(t)
@@ -436,7 +438,6 @@ THESIS_TABLES = {"omega1": {"cum": "Table 4.3", "sim": "Table 4.5"},
                  "omega2": {"cum": "Table 4.4", "sim": "Table 4.6"}}
 #: The thesis' own acceptance band of a symmetry ratio r_model / r_data (line 3483-3484).
 SYMMETRY_BAND = (0.7, 1.5)
-THRESHOLD_PCT = 10.0
 
 
 def thesis_symmetry_table() -> pd.DataFrame:
@@ -485,12 +486,12 @@ def _six(table: Mapping[str, Any] | None, legs: Sequence[str]) -> dict[str, floa
 
 
 def _pooled(per_subject: Mapping[str, Mapping[str, float] | None]) -> dict[str, Any]:
-    vals = np.array([v for six in per_subject.values() if six for v in six.values()], float)
-    n = sum(1 for six in per_subject.values() if six)
-    if vals.size == 0:
+    med, share, n_errors = median_and_share(v for six in per_subject.values() if six
+                                             for v in six.values())
+    if n_errors == 0:
         return {"median_pct": None, "share_below_10": None, "n_errors": 0, "n_subjects": 0}
-    return {"median_pct": float(np.median(vals)), "share_below_10": float(np.mean(vals < THRESHOLD_PCT)),
-            "n_errors": int(vals.size), "n_subjects": n}
+    return {"median_pct": med, "share_below_10": share, "n_errors": n_errors,
+            "n_subjects": sum(1 for six in per_subject.values() if six)}
 
 
 def _k_pair(params: Mapping[str, Any] | None, legs: Sequence[str]) -> dict[str, float] | None:
@@ -582,7 +583,7 @@ def _variant_summary(variant: str, docs: Sequence[Mapping[str, Any]]) -> dict[st
             "ours_same_subjects": _pooled({s: ours[s] for s in with_thesis}),
             "thesis_sim_same_subjects": _pooled({s: thesis["sim"][s] for s in with_thesis}),
             "thesis_cum_same_subjects": _pooled({s: thesis["cum"].get(s) for s in with_thesis}),
-            "threshold_pct": THRESHOLD_PCT,
+            "threshold_pct": GOOD_ERROR_PCT,
         },
         "k_mp_lp": {"median_ratio": _median(k_ratios),
                     "share_first_leg_stiffer": float(np.mean([r > 1 for r in k_ratios])) if k_ratios else None,

@@ -99,6 +99,14 @@ def _line_of_action_system(X, Y, loads):
     return np.vstack(rows), np.concatenate(rhs), np.concatenate(fmag)
 
 
+def line_of_action_rms(X, Y, loads, cx: float, cy: float, system=None) -> float:
+    """RMS distance (m) of the COM (X + cx, Y + cy) from the loaded samples' GRF lines of action
+    (``system``: :func:`_line_of_action_system` of the same data, if already built)."""
+    A, r, fmag = system if system is not None else _line_of_action_system(X, Y, loads)
+    res = (A @ np.array([cx, cy]) - r) / fmag  # moment arm of each GRF about the COM, m
+    return float(np.sqrt(np.mean(res**2)))
+
+
 def locate_com(X, Y, loads: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]):
     """Offsets (cx, cy) so that x = X + cx, y = Y + cy lies on every GRF's line of action.
 
@@ -109,8 +117,8 @@ def locate_com(X, Y, loads: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     if A.shape[0] < 3:
         raise ValueError("too few loaded samples to locate the COM from the GRF line of action")
     sol, *_ = np.linalg.lstsq(A, r, rcond=None)
-    res = (A @ sol - r) / fmag  # moment arm of each GRF about the COM, m
-    return float(sol[0]), float(sol[1]), float(np.sqrt(np.mean(res**2)))
+    cx, cy = float(sol[0]), float(sol[1])
+    return cx, cy, line_of_action_rms(X, Y, loads, cx, cy, (A, r, fmag))
 
 
 def locate_com_with_leg_length(X, Y, loads, td_points, l0: float):
@@ -135,8 +143,7 @@ def locate_com_with_leg_length(X, Y, loads, td_points, l0: float):
         cx, cy = cx_new, cy_new
         if done:
             break
-    res = (A @ np.array([cx, cy]) - r) / fmag
-    return cx, cy, float(np.sqrt(np.mean(res**2)))
+    return cx, cy, line_of_action_rms(X, Y, loads, cx, cy, (A, r, fmag))
 
 
 # ----------------------------------------------------------------------------------------------

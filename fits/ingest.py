@@ -19,12 +19,13 @@ Pipeline (:func:`analyse_table` per force file, :func:`ingest` pools the files):
 from __future__ import annotations
 
 import copy
-import json
 import math
 from pathlib import Path
 from typing import Iterable, Mapping
 
 import numpy as np
+
+from slipfit.models.jsonio import jsonable, write_json
 
 from . import com as _com
 from . import regressions as rg
@@ -268,8 +269,7 @@ def analyse_table(table, mass_kg: float, *, belt_speed: float | None = None,
                        "grf_offsets": {"cx_m": cx, "cy_m": cy, "line_of_action_rms_m": rms}}
         cx, cy = pcx, pcy
         method = "pelvis markers: " + ", ".join(pelvis["names"])
-        A_, r_, f_ = _com._line_of_action_system(X, Y, loads)
-        rms = float(np.sqrt(np.mean(((A_ @ np.array([cx, cy]) - r_) / f_) ** 2)))
+        rms = _com.line_of_action_rms(X, Y, loads, cx, cy)
     elif rms > 0.02:
         warn(f"{src}: the GRF lines of action miss the COM by {100 * rms:.1f} cm rms (real GRFs "
              "point above the COM); COM placement approximate"
@@ -501,9 +501,9 @@ def subject_from_analyses(analyses: list[dict], mass_kg: float, *, subject_id: s
         grf[leg] = {k: ([float(v) for v in val] if isinstance(val, list) else val) for k, val in g.items()}
     subject = {
         "id": subject_id, "mass_kg": float(mass_kg), "leg_length_m": float(l0),
-        "speed_mps": float(speed), "legs": list(legs), "targets": _clean(targets), "grf": grf,
-        "params": _clean(params),
-        "provenance": _clean({
+        "speed_mps": float(speed), "legs": list(legs), "targets": jsonable(targets), "grf": grf,
+        "params": jsonable(params),
+        "provenance": jsonable({
             "files": [an["source"] for an in analyses], "settings": dict(settings or {}),
             "mass_from_forces_kg": [an["mass_from_forces_kg"] for an in analyses],
             "mass_diff_pct": [an["mass_diff_pct"] for an in analyses],
@@ -520,22 +520,6 @@ def subject_from_analyses(analyses: list[dict], mass_kg: float, *, subject_id: s
         }),
     }
     return subject
-
-
-def _clean(obj):
-    """JSON-safe: numpy scalars to float, NaN to None."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    return obj
 
 
 # ----------------------------------------------------------------------------------------------
@@ -731,7 +715,7 @@ def fit_subject(subject: Mapping, *, targets: Iterable[str] | None = None, power
 
 
 def write_subject(subject: dict, path) -> None:
-    Path(path).write_text(json.dumps(_clean(subject), indent=1))
+    write_json(path, subject)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -16,7 +16,7 @@ All functions are unit-agnostic: relative errors and ratios need model and data 
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -183,8 +183,22 @@ def spatiotemporal_errors(table: Mapping[str, Any], legs: Sequence[str],
     return vals
 
 
+#: A "good" error is strictly below this, % (the thesis data README, Tables 4.3-4.6).
+GOOD_ERROR_PCT = 10.0
+
+
+def median_and_share(values: Iterable[float], threshold_pct: float = GOOD_ERROR_PCT
+                     ) -> tuple[float, float, int]:
+    """``(median, share strictly below threshold_pct, n)`` of the finite ``values`` (|errors| in
+    %); ``(nan, nan, 0)`` when there are none."""
+    v = np.array([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    if v.size == 0:
+        return math.nan, math.nan, 0
+    return float(np.median(v)), float(np.mean(v < threshold_pct)), int(v.size)
+
+
 def err_sim_summary(tables: Mapping[str, Mapping[str, Any]], legs: Sequence[str] = ("MP", "LP"),
-                    threshold_pct: float = 10.0,
+                    threshold_pct: float = GOOD_ERROR_PCT,
                     outputs: Sequence[str] = SPATIOTEMPORAL_OUTPUTS) -> dict[str, Any]:
     """Err_sim summary over a cohort (sec. 4.3.1, Tab. 4.5/4.6).
 

@@ -30,6 +30,8 @@ from scipy.stats import qmc
 
 from slipfit.models.params import Params
 
+from .startgait import _apex_speed, first_start
+
 LOG_UNIFORM = ("k",)
 
 #: IPOPT caps of a start seeded from the best trajectory: an exploration, it fails fast (its
@@ -173,12 +175,13 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
         if not r.solved and problem.converged(r):
             obj = float(r.objective) / objective.scale
             if obj < best_objective:
-                vr = r.gait.periodicity_residual() if r.gait is not None else None
-                r = problem.refined(r, float(r.apex.vx), hook_values=hv)
+                coarse = r
+                r = problem.refined(coarse, _apex_speed(problem, coarse, gv), hook_values=hv)
                 iters += r.iterations
                 if not r.solved:
                     reasons.append(f"converged on the fit mesh (objective {obj:.4g}, re-simulation "
-                                   f"periodic to {vr:.1e}); refined: {r.status}: {r.message}")
+                                   f"periodic to {coarse.periodicity_residual:.1e}); refined: "
+                                   f"{r.status}: {r.message}")
             else:  # a worse local optimum: recorded, not refined, so not verified
                 return StartRecord(index, start, "unverified", obj, _values_of(r, free),
                                    reason=f"converged on the fit mesh to objective {obj:.4g}, not "
@@ -231,8 +234,6 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
     values from a forward-simulation guess, with the ocp layer's homotopy); the remaining starts are the
     given start values and then the quasi-random ones, each solved from the best trajectory so far
     with its own parameter values."""
-    from .startgait import first_start
-
     records: list[StartRecord] = []
     best = base
     best_obj = math.inf
@@ -248,6 +249,7 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
             rec = _solved_record(objective, free, res, 0, start, t0, res.iterations)
             rec.reason = f"{report}; {rec.reason}"
             best, best_obj = rec.result, rec.objective
+            rows = rows[:max(n_starts - 1, 0)]  # the given start values are start 1
         else:  # the given start values from a forward-simulation guess (with the ocp homotopy)
             rec = solve_start(problem, objective, free, rows[0], base_params, index=0,
                               gait_default=gait_default)
@@ -255,8 +257,8 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
             rec.wall_s = time.perf_counter() - t0
             if rec.status == "solved":
                 best, best_obj = rec.result, rec.objective
+            rows = rows[1:]  # the given start values were start 0: not again
         records.append(rec)
-        rows = rows[:max(n_starts - 1, 0)]
     seed_of = _exploration_base(problem, best)
     for row in rows:
         i = len(records)

@@ -66,8 +66,8 @@ def eval_curve(coef, s, n_sine: int = N_SINE) -> np.ndarray:
 
 
 def stance_series(sym, leg: str) -> tuple[list, list, list, list, list, Any]:
-    """(times from TD, Fx, Fy, vx, vy, stance duration) of ``leg``'s stance (as
-    GaitSymbols.stance_samples, with the COM velocity for power)."""
+    """(times from TD, Fx, Fy, vx, vy, stance duration) of ``leg``'s stance: symbolic samples at
+    every node of the NLP over one whole stance (the COM velocity for power)."""
     plan, cfg = sym.plan, sym.config
     name = sym.stance_of(leg) if not cfg.symmetric else f"{cfg.other(plan.stances[plan.first].leg)}1"
     t_td = sym.event_times[[ph.index for ph in plan.phases
@@ -89,23 +89,19 @@ def stance_series(sym, leg: str) -> tuple[list, list, list, list, list, Any]:
             if ph.index > 0 and k == 0:
                 continue
             add(nd, k, j, -t_td)
-    t_end = sym.event_times[-1]
-    first = plan.first
-    if name not in plan.phases[-1].stances:
-        # the whole stance lies inside the horizon (the second leg of an asymmetric stride)
-        stance_time = sym.spatiotemporal()["stance_time"][leg]
-        return T, FX, FY, VX, VY, stance_time
-    # the stance is still on at the final apex: it continues as the first stance from t = 0
-    for ph, nd in zip(plan.phases, sym.nodes):
-        if first not in ph.stances or ph.end_event == "APEX":
-            continue
-        j = ph.stances.index(first)
-        for k in range(1, len(nd.t)):
-            add(nd, k, j, t_end - t_td)
-        if ph.end_event == "LO" and ph.event_stance == first:
-            break
-    stance_time = sym.spatiotemporal()["stance_time"][leg]
-    return T, FX, FY, VX, VY, stance_time
+    if name in plan.phases[-1].stances:
+        # the stance is still on at the final apex: it continues as the first stance from t = 0
+        # (otherwise it lies wholly inside the horizon: the second leg of an asymmetric stride)
+        t_end, first = sym.event_times[-1], plan.first
+        for ph, nd in zip(plan.phases, sym.nodes):
+            if first not in ph.stances or ph.end_event == "APEX":
+                continue
+            j = ph.stances.index(first)
+            for k in range(1, len(nd.t)):
+                add(nd, k, j, t_end - t_td)
+            if ph.end_event == "LO" and ph.event_stance == first:
+                break
+    return T, FX, FY, VX, VY, sym.spatiotemporal()["stance_time"][leg]
 
 
 @dataclass

@@ -16,11 +16,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .metrics import GOOD_ERROR_PCT  # noqa: E402
+
 
 #: GRF component -> panel title.
 _GRF_NAMES = {"fy": "vertical GRF $F_y$", "fx": "fore-aft GRF $F_x$"}
-#: Threshold of a "good" relative error (thesis data README), %.
-GOOD_ERROR_PCT = 10.0
 
 
 def _r2_text(r2: Any) -> str:

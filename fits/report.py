@@ -38,7 +38,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -47,11 +47,10 @@ from slipfit.models.case import ApexState
 from slipfit.models.params import ModelConfig, Params
 from slipfit.models.simulate import Gait, event_mismatch as _match_events, simulate
 
-from .metrics import SPATIOTEMPORAL_OUTPUTS
+from .metrics import GOOD_ERROR_PCT, SPATIOTEMPORAL_OUTPUTS, median_and_share
 from .store import CohortStore, read_json_strict, safe_name
 
 FIGURES_DIR = "figures"
-GOOD_ERROR_PCT = 10.0
 _FIGURE_PATTERNS = ("grf_*.png", "cop_*.png", "errors_*.png", "solution_map*.png")
 _CURVE_SAMPLES = 401
 MAP_BUDGET_S = 40.0
@@ -324,26 +323,21 @@ def _six(f: StoredFit) -> list[float] | None:
     return [abs(float(v)) for v in es] if es else None
 
 
-def _stats(values: Iterable[float]) -> tuple[float, float, int]:
-    v = np.array([x for x in values if math.isfinite(x)], dtype=float)
-    if v.size == 0:
-        return math.nan, math.nan, 0
-    return float(np.median(v)), float(np.mean(v < GOOD_ERROR_PCT)), int(v.size)
-
-
-def error_summary(fits: Sequence[StoredFit], summary: Mapping[str, Any] | None = None) -> pd.DataFrame:
+def error_summary(fits: Sequence[StoredFit], summary: Mapping[str, Any] | None = None,
+                  table: pd.DataFrame | None = None) -> pd.DataFrame:
     """Per model variant: fits, solved, median |error| and share below 10 % over all targets of
     the solved fits, and over the thesis' six spatio-temporal errors (Err_sim, sec. 4.3.1);
-    with the thesis' median and share from ``summary`` (``summary.json``) where it names them."""
-    table = error_table(fits)
+    with the thesis' median and share from ``summary`` (``summary.json``) where it names them.
+    ``table``: :func:`error_table` of ``fits`` if already built."""
+    table = error_table(fits) if table is None else table
     out = []
     for model in sorted({f.model for f in fits}):
         fm = [f for f in fits if f.model == model]
         ok = [f for f in fm if f.status == "solved"]
         vals = table.loc[[f.label for f in ok]].to_numpy(dtype=float).ravel() if ok else []
-        med, share, n = _stats(vals)
+        med, share, n = median_and_share(vals)
         six = [v for f in ok for v in (_six(f) or [])]
-        med6, share6, n6 = _stats(six)
+        med6, share6, n6 = median_and_share(six)
         row = {"model": model, "fits": len(fm), "solved": len(ok), "errors": n,
                "median_pct": med, "share_below_10": share,
                "errsim_errors": n6, "errsim_median_pct": med6, "errsim_share_below_10": share6}
@@ -393,7 +387,7 @@ def thesis_values(summary: Mapping[str, Any] | None, model: str) -> dict[str, An
         if out and table:
             out["thesis_table"] = f"{table} ({v.get('thesis_law', model)})"
         return out
-    return _thesis_values_any(flatten(summary) if summary else {}, model)
+    return {}
 
 
 def thesis_subject_sum(summary: Mapping[str, Any] | None, model: str, subject_id: str) -> float | None:
@@ -407,23 +401,6 @@ def thesis_subject_sum(summary: Mapping[str, Any] | None, model: str, subject_id
 
 def _num(v: Any) -> float | None:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
-
-
-def _thesis_values_any(flat: Mapping[str, Any], model: str) -> dict[str, Any]:
-    """Thesis median / share from any flattened summary (keys naming the model, "thesis" and
-    "median" or "share")."""
-    out: dict[str, Any] = {}
-    for key, v in flat.items():
-        k = key.lower()
-        if "thesis" not in k or model.lower() not in re.split(r"[^a-z0-9]+", k):
-            continue
-        if not isinstance(v, (int, float)) or isinstance(v, bool):
-            continue
-        if "median" in k:
-            out.setdefault("thesis_median_pct", float(v))
-        elif "share" in k:
-            out.setdefault("thesis_share_below_10", float(v))
-    return out
 
 
 # ---------------------------------------------------------------------- document
@@ -645,18 +622,13 @@ class Report:
 
 
 def _read_json_optional(path: Path) -> tuple[Any, str | None]:
-    if not path.is_file():
-        return None, None
-    try:
-        return json.loads(path.read_text(encoding="utf-8")), None
-    except (OSError, json.JSONDecodeError) as exc:
-        return None, f"cannot read {path.name}: {exc}"
+    return _read_fit_json(path) if path.is_file() else (None, None)
 
 
 def _fit_row(f: StoredFit, table: pd.DataFrame, figs: SubjectFigures | None,
              summary: Mapping[str, Any] | None = None) -> dict[str, Any]:
     e = table.loc[f.label].to_numpy(dtype=float) if f.label in table.index else np.array([])
-    med, share, n = _stats(e)
+    med, share, n = median_and_share(e)
     d = f.data or {}
     r2 = d.get("r2") or {}
     g = f.gait() if f.solved else None
@@ -817,7 +789,7 @@ def _blocks(d: Path, fits: list[StoredFit], table: pd.DataFrame, figs: dict[str,
                    "Err_sim: the thesis' six spatio-temporal errors (step length, single and double "
                    "support per leg) from one solution per subject (sec. 4.3.1)."
                    + (" Thesis values from `summary.json`." if summary else "")))
-    b.append(("table", _summary_block(error_summary(fits, summary))))
+    b.append(("table", _summary_block(error_summary(fits, summary, table))))
     for legs, group in _by_legs(fits).items():
         t = table.loc[[f.label for f in group]].dropna(axis=1, how="all")
         if t.shape[1]:

@@ -55,6 +55,9 @@ CONTINUATION_JUMP_IPOPT = {"max_iter": 200, "max_cpu_time": 10.0}
 #: IPOPT settings of the careful continuation: the ocp layer's (optimality to 1e-10, MUMPS's
 #: automatic ordering) and the fit's iteration cap (fits/fit.py) per solve.
 CAREFUL_IPOPT = {"tol": 1e-10, "mumps_pivot_order": 7}
+#: Continuation budget: solves per continuation, and the smallest step in s before it stalls.
+CONTINUATION_MAX_SOLVES = 20
+CONTINUATION_MIN_STEP = 1 / 32
 
 _TEMPLATES: dict[tuple, GaitResult | None] = {}
 
@@ -124,15 +127,16 @@ def blend_hook_values(h0: dict[str, Any], h1: dict[str, Any], s: float) -> dict[
     return out
 
 
-def continuation_solve(problem: GaitProblem, objective: FitObjective, params: Params,
-                       gait_value: float, template: GaitResult, *, min_step: float = 1 / 32,
-                       max_solves: int = 20, careful: bool = False) -> tuple[GaitResult | None, str]:
+def continuation_solve(problem: GaitProblem, objective: FitObjective, template: GaitResult, *,
+                       careful: bool = False) -> tuple[GaitResult | None, str]:
     """Solve the fit NLP from ``template`` by target continuation (see the module docstring).
 
-    ``params`` are the template's parameters (fixed ones the subject's); returns the solved
-    result at s = 1 (or None) and a one-line report.  ``careful``: every step uncapped, with
+    Starts at the template's parameters (fixed ones the subject's) and apex speed; at most
+    :data:`CONTINUATION_MAX_SOLVES` solves, steps down to :data:`CONTINUATION_MIN_STEP`.  Returns
+    the solved result at s = 1 (or None) and a one-line report.  ``careful``: every step uncapped, with
     :data:`CAREFUL_IPOPT`, verified to the tolerances and refined where it misses them (slower;
     the fallback when the fast path fails)."""
+    params, gait_value = template.params, float(template.apex.vx)
     name = "careful target continuation" if careful else "target continuation"
     step_solve = _careful_step if careful else _fast_step
     h1 = objective.hook_values()
@@ -142,7 +146,7 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, params: Pa
     if not cur.solved:
         return None, f"template gait as the fit's start: {cur.status}: {cur.message}"
     s, step, n = 0.0, 1.0, 1
-    while s < 1.0 and n < max_solves:
+    while s < 1.0 and n < CONTINUATION_MAX_SOLVES:
         nxt = min(1.0, s + step)
         res, accepted, used = step_solve(problem, cur, _apex_speed(problem, cur, gait_value),
                                          blend_hook_values(h0, h1, nxt), first=n == 1)
@@ -152,7 +156,7 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, params: Pa
             step = min(2 * step, 1.0)
         else:
             step = (nxt - s) / 2  # of the step tried (it may have been clipped at s = 1)
-            if step < min_step:
+            if step < CONTINUATION_MIN_STEP:
                 return None, (f"{name} stalled at s = {s:.3g} (step {2 * step:.3g}): "
                               f"{res.status}: {res.message}")
     if s < 1.0:
@@ -178,8 +182,9 @@ def _fast_step(problem: GaitProblem, cur: GaitResult, va: float, hv: dict[str, A
     # primal warm start only: stale duals of the previous targets cost more (measured)
     res = problem.solve(cur.params, va, warm=cur, warm_duals=False, hook_values=hv, refinements=0,
                         ipopt=CONTINUATION_JUMP_IPOPT if first else CONTINUATION_STEP_IPOPT)
-    if res.status != "failed_verification" or problem.converged(res):
-        return res, problem.converged(res), 1
+    ok = problem.converged(res)
+    if ok or res.status != "failed_verification":
+        return res, ok, 1
     # IPOPT converged to a gait this mesh cannot represent: the step again on a mesh twice as
     # fine, from the failed step's re-simulated gait (the physical gait near the optimum) or, if
     # that fell, from the last accepted step; capped as a step
@@ -218,8 +223,7 @@ def first_start(problem: GaitProblem, objective: FitObjective, base: Params,
                 if not careful:
                     reports.append(f"no template gait at apex speed {va:.3g}")
                 continue
-            res, rep = continuation_solve(problem, objective, tmpl.params, float(tmpl.apex.vx), tmpl,
-                                          careful=careful)
+            res, rep = continuation_solve(problem, objective, tmpl, careful=careful)
             if res is not None:
                 return res, tp, va, rep
             reports.append(rep)

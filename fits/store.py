@@ -227,14 +227,19 @@ class CohortStore:
         write_json_atomic(path, dict(doc))
         return path
 
-    def is_done(self, subject_id: str, model: str, fit_options: Mapping[str, Any] | None = None) -> bool:
-        """Whether a final fit of (subject, model) is stored, with these fit options if given."""
+    def final_fit(self, subject_id: str, model: str,
+                  fit_options: Mapping[str, Any] | None = None) -> dict[str, Any] | None:
+        """The stored final fit of (subject, model), made with these fit options if given, or None."""
         doc = self.read_fit(subject_id, model)
         if doc is None or doc.get("status") not in FINAL_STATUSES:
-            return False
-        if fit_options is None:
-            return True
-        return _normal(doc.get("fit_options")) == _normal(fit_options)
+            return None
+        if fit_options is not None and _normal(doc.get("fit_options")) != _normal(fit_options):
+            return None
+        return doc
+
+    def is_done(self, subject_id: str, model: str, fit_options: Mapping[str, Any] | None = None) -> bool:
+        """Whether a final fit of (subject, model) is stored, with these fit options if given."""
+        return self.final_fit(subject_id, model, fit_options) is not None
 
     def fits(self) -> list[dict[str, Any]]:
         """Every readable stored fit document (file name order)."""

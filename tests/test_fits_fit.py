@@ -116,7 +116,7 @@ def test_multistart_records_are_consistent_and_repeatable():
             assert r.reason
         if r.status == "unverified":
             assert r.objective >= best
-    assert res.solver_stats()["best_start"] == min(solved, key=lambda r: r.objective).index
+    assert res.best is min(solved, key=lambda r: r.objective).result  # fit() kept the best start
     g = simulate(res.best.case.config, res.params, res.best.apex, 2, method="dop853")
     assert g.ok and g.periodicity_residual() < 1e-6
     again = runs[1]
@@ -184,6 +184,7 @@ def test_recovery_omega2_asymmetric(noise, tol):
     assert max(errs.values()) < tol, errs
     # the two legs really differ in the truth, and the fit tells them apart
     assert abs(truth["params"].get("k", "MP") - truth["params"].get("k", "LP")) > 0.5
+    assert abs(res.params.get("k", "MP") - res.params.get("k", "LP")) > 0.5
 
 
 def test_stroke_cohort_one_solution_per_subject():

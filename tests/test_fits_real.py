@@ -223,3 +223,9 @@ def test_cli_ingest_then_fit(tmp_path, ingested):
     assert code == (0 if doc["status"] == "solved" else 1)
     assert doc["status"] == "solved", doc["message"]
     assert doc["periodicity_residual"] < 1e-6
+    # the written result alone reproduces a periodic gait under the reference DOP853 integrator
+    from slipfit.fits.solution_map import case_from_fit
+    from slipfit.models.case import parse_case
+    c = parse_case(case_from_fit(doc))
+    g = simulate(c.config, c.params, c.apex, 2, method="dop853")
+    assert g.ok and g.periodicity_residual() < 1e-6, g.status

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from slipfit.models.case import ApexState
-from slipfit.models.simulate import simulate
+from slipfit.models.simulate import event_mismatch, simulate
 from slipfit.ocp import cases
 from slipfit.ocp.continuation import family
 from slipfit.ocp.solve import GaitProblem, solve
@@ -211,28 +211,25 @@ def test_warm_point_on_a_finer_mesh_gives_the_same_gait():
     _assert_nlp_matches_simulation(again)
 
 
-@pytest.mark.parametrize("event_tol, periodic_tol", [(1e-5, 1e-6), (1e-9, 1e-12)])
-def test_no_refinement_allowed_returns_the_coarse_verdict(event_tol, periodic_tol):
-    """With ``refinements=0`` a mesh too coarse for the tolerances is reported, not refined; the
-    verdict ``converged`` (within 100x the tolerances) agrees with an independent DOP853 event
-    comparison: near at the default tolerances, far at tight ones."""
+def test_no_refinement_allowed_returns_the_coarse_verdict():
+    """With ``refinements=0`` a 3-interval mesh is reported, not refined.  Its NLP-vs-simulation
+    error, measured independently (DOP853 events, periodicity), decides ``converged``: with the
+    tolerances 10x below that error the result is near (within 100x), 1000x below it is far."""
     case = cases.asymmetric_omega2_case()
-    prob = GaitProblem(case, options={"n_intervals": 3, "event_tol": event_tol,
-                                      "periodic_tol": periodic_tol})
-    res = prob.solve(refinements=0, homotopy=False)
+    coarse = {"n_intervals": 3}
+    res = GaitProblem(case, options=coarse).solve(refinements=0, homotopy=False)
     assert res.mesh == [3] * len(res.mesh)
-    assert res.status == "failed_verification", res.message
     g, evs = _independent_events(res)
-    worst = 0.0
-    i = 0
-    for ne in res.nlp_values["events"]:
-        while not (evs[i]["kind"] == ne["kind"] and evs[i]["leg"] == ne["leg"]):
-            i += 1
-        worst = max(worst, abs(evs[i]["t"] - ne["t"]), abs(evs[i]["p"] - ne["p"]))
-        i += 1
-    assert worst > event_tol  # the coarse mesh really misses the tolerance
-    near = worst <= 100 * event_tol and g.periodicity_residual() <= 100 * periodic_tol
-    assert near == (event_tol > 1e-6)  # both verdicts are exercised
-    assert prob.converged(res) == near
-    fine = GaitProblem(case).solve()
-    assert fine.solved and prob.converged(fine)
+    worst = event_mismatch(res.nlp_values["events"], evs)  # against DOP853, not the verifier's RK8
+    per = g.periodicity_residual()
+    assert worst > 0 and per > 0
+    for factor, near in ((10.0, True), (1000.0, False)):
+        prob = GaitProblem(case, options={**coarse, "event_tol": worst / factor,
+                                          "periodic_tol": per / factor})
+        again = prob.solve(refinements=0, homotopy=False)
+        assert again.mesh == res.mesh
+        assert again.status == "failed_verification", again.message
+        assert prob.converged(again) == near, (factor, again.message)
+    fine = GaitProblem(case)
+    sol = fine.solve()
+    assert sol.solved and fine.converged(sol)
