@@ -36,7 +36,8 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .dynamics import phase_model, vbla_angle
+from .dynamics import phase_model
+from .laws import COP_LAWS, TOUCHDOWN_LAWS
 
 CHUNK = 32
 """Steps per chunk (one CasADi call)."""
@@ -138,9 +139,9 @@ _E5[9] = 0.3341791187130174790297318841
 _E5[10] = 0.8192320648511571246570742613e-1
 _E5[11] = -0.2235530786388629525884427845e-1
 
-TD_MODES = ("angle", "vbla", "vbla_raw")
-"""Touchdown event of a phase: ``angle`` (q = cos theta_td: y - q), ``vbla``/``vbla_raw``
-(q = rho: y - cos(vbla_angle(vx, vy, rho)), normalised or not)."""
+# Touchdown event of a phase: the touchdown law's ``event(y, vx, vy, q, normalised)`` with its
+# ``event_parameter`` q (angle: y - cos theta_td; vbla: y - cos(vbla_angle(vx, vy, rho))); a
+# phase without a touchdown event (double support) uses y - q.
 
 
 @dataclass(frozen=True)
@@ -186,11 +187,12 @@ def _cse(exprs: list) -> list:
 
 
 @lru_cache(maxsize=None)
-def rk_functions(cop_law: str, n_stance: int, td_mode: str, newton_it: int = NEWTON_IT,
-                 chunk: int = CHUNK) -> RKFunctions:
-    """Build (once, cached) the :class:`RKFunctions` of a phase."""
-    if td_mode not in TD_MODES:
-        raise ValueError(f"unknown touchdown event mode {td_mode!r}")
+def rk_functions(cop_law: str, n_stance: int, td_law: str | None, normalised: bool = True,
+                 newton_it: int = NEWTON_IT, chunk: int = CHUNK) -> RKFunctions:
+    """Build (once, cached) the :class:`RKFunctions` of a phase (``td_law`` None: no
+    touchdown event, e.g. double support)."""
+    if td_law is not None and td_law not in TOUCHDOWN_LAWS:
+        raise ValueError(f"unknown touchdown law {td_law!r}")
     pm = phase_model(cop_law, n_stance)
     nd, na, nc = pm.nd, pm.na, pm.nc
     xs, zs, cs = ca.SX.sym("x", nd), ca.SX.sym("z", na), ca.SX.sym("c", nc)
@@ -198,10 +200,10 @@ def rk_functions(cop_law: str, n_stance: int, td_mode: str, newton_it: int = NEW
 
     # event functions and their time derivative along the DAE
     x_, y_, vx_, vy_ = xs[0], xs[1], xs[2], xs[3]
-    if td_mode == "angle":
+    if td_law is None:
         td = y_ - qs
     else:
-        td = y_ - ca.cos(vbla_angle(vx_, vy_, qs, td_mode == "vbla"))
+        td = TOUCHDOWN_LAWS[td_law].event(y_, vx_, vy_, qs, normalised)
     ev = ca.vertcat(td, pm.length(xs, zs, cs) - 1, y_, vy_)
     ode_s = pm.ode(xs, zs, cs)
     evdot = ca.jtimes(ev, xs, ode_s)
@@ -343,24 +345,26 @@ class PhaseIntegrator:
 
     Parameters
     ----------
-    cop_law, n_stance, td_mode : build keys of :func:`rk_functions`
+    cop_law, n_stance, td_law, normalised : build keys of :func:`rk_functions`
     c : stance constants; q : touchdown-event parameter
     rtol, atol : error-norm tolerances (as scipy DOP853)
     newton_tol : tolerance on the algebraic residual |g|
-    omega2 : raise on the omega2 singularity (min diagonal Jacobian <= 0)
     where : text for messages
+
+    An algebraic law with a ``regularity`` raises on its singularity (min diagonal Jacobian <= 0).
     """
 
-    def __init__(self, cop_law: str, n_stance: int, td_mode: str, c, q: float, rtol: float,
-                 atol: float, newton_tol: float, omega2: bool, where: str) -> None:
-        self.key = (cop_law, n_stance, td_mode)
-        self.fns = rk_functions(cop_law, n_stance, td_mode)
+    def __init__(self, cop_law: str, n_stance: int, td_law: str | None, normalised: bool, c,
+                 q: float, rtol: float, atol: float, newton_tol: float, where: str) -> None:
+        self.key = (cop_law, n_stance, td_law, normalised)
+        self.fns = rk_functions(cop_law, n_stance, td_law, normalised)
         self.lay = dense_layout(self.fns)
         self.c = np.asarray(c, dtype=float)
         self.q = float(q)
         self.rtol, self.atol = float(rtol), float(atol)
         self.newton_tol = newton_tol
-        self.omega2 = omega2
+        law = COP_LAWS[cop_law]
+        self.regularity = f"{law.name} singularity {law.regularity}" if law.regularity else None
         self.where = where
         self.n_rhs = 0
         self.n_calls = 0
@@ -396,8 +400,8 @@ class PhaseIntegrator:
         if not self.fns.na:
             return
         jd = col[self.lay["jd"]][0]
-        if self.omega2 and not jd > 0:
-            raise PhaseFailure(f"omega2 singularity 1 + mu y / l^2 = {jd:.3g} <= 0 {self.where}")
+        if self.regularity and not jd > 0:
+            raise PhaseFailure(f"{self.regularity} = {jd:.3g} <= 0 {self.where}")
         res = col[self.lay["res"]][0]
         if not res < self.newton_tol:
             raise PhaseFailure(f"Newton failed on the algebraic COP law {self.where} "
@@ -468,7 +472,7 @@ class PhaseIntegrator:
             sing = np.zeros(CHUNK, dtype=bool)
             if na:
                 bad |= ~(res < self.newton_tol)
-                if self.omega2:
+                if self.regularity:
                     sing = ~(jd > 0)
             stop = bad | sing
             stop[n_valid:] = True
@@ -481,8 +485,7 @@ class PhaseIntegrator:
             term_steps = np.flatnonzero((cross & term[:, None]).any(axis=0))
             k_stop = int(term_steps[0]) if term_steps.size else kb
             if not term_steps.size and kb < n_valid and sing[kb]:
-                raise PhaseFailure(f"omega2 singularity 1 + mu y / l^2 = {jd[kb]:.3g} <= 0 "
-                                   f"{self.where}")
+                raise PhaseFailure(f"{self.regularity} = {jd[kb]:.3g} <= 0 {self.where}")
             # record accepted steps up to k_stop (exclusive of the terminal step)
             steps_x = [x] + [Xc[:, k] for k in range(kb)]
             steps_z = [z] + [Zc[:, k] for k in range(kb)]

@@ -135,6 +135,10 @@ def parse_case(case: Mapping[str, Any], *, require_gait: bool = True) -> Case:
         raise ValueError(f"unknown CASE field(s) {sorted(unknown)}; known: {sorted(known)}")
     config = ModelConfig.from_dict(case.get("model"))
     params = Params.from_dict(case.get("params"), config.legs, symmetric=config.symmetric)
+    data = config.cop_law.data
+    if data is not None and data.name not in params.data:
+        raise ValueError(f"params.{data.name} is missing: the {config.cop} COP law needs "
+                         f"{data.description}")
     has = [q for q in GAIT_QUANTITIES if case.get(q) is not None]
     if len(has) > 1:
         raise ValueError("give one of apex_speed and energy, not both")

@@ -5,77 +5,14 @@ Every parameter may differ per leg; a scalar means both legs.  Values are non-di
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-COP_LAWS = ("fixed", "tan", "omega1", "omega2")
-TOUCHDOWN_LAWS = ("angle", "vbla")
-PARAM_NAMES = ("k", "k_nl", "td_angle", "d", "n_gamma", "mu", "u_td", "rho")
+from .laws import COP_LAWS, LAW_DATA, TOUCHDOWN_LAWS, CopLaw, TouchdownLaw, cop_law, touchdown_law
+from .paramspec import PARAM_NAMES, PARAM_SPECS, SPRING_PARAMS, ParamSpec
 
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """Meaning, unit kind, default and admissible range of one model parameter.
-
-    ``lower``/``upper`` are hard validity limits (open where ``*_open``); ``fit_bounds`` are the
-    bounds the thesis searched, used as NLP bounds when the parameter is free.
-    """
-
-    name: str
-    kind: str
-    default: float
-    lower: float
-    upper: float
-    lower_open: bool
-    upper_open: bool
-    fit_bounds: tuple[float, float]
-    description: str
-
-    def check(self, value: float, where: str) -> None:
-        if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-            raise ValueError(f"parameter {where} must be a finite number, got {value!r}")
-        low_bad = value <= self.lower if self.lower_open else value < self.lower
-        up_bad = value >= self.upper if self.upper_open else value > self.upper
-        if low_bad or up_bad:
-            lo = "(" if self.lower_open else "["
-            hi = ")" if self.upper_open else "]"
-            raise ValueError(
-                f"parameter {where} = {value!r} is outside {lo}{self.lower}, {self.upper}{hi} "
-                f"({self.description})"
-            )
-
-
-INF = math.inf
-PARAM_SPECS: dict[str, ParamSpec] = {
-    "k": ParamSpec("k", "stiffness", 20.0, 0.0, INF, True, True, (1.0, 1000.0),
-                   "relative leg stiffness k~ = k l0 / (m g)"),
-    "k_nl": ParamSpec("k_nl", "stiffness_nl", 0.0, -INF, INF, True, True, (-1000.0, 1000.0),
-                      "Duffing stiffness k~nl of F = k~(1-l) + k~nl(1-l)^3 (eq. 3.19)"),
-    "td_angle": ParamSpec("td_angle", "angle", math.radians(20.0), 0.0, math.pi / 2, True, True,
-                          (math.radians(1.0), math.radians(35.0)),
-                          "touchdown angle theta_td from the vertical, rad"),
-    "d": ParamSpec("d", "length", 0.15, 0.0, 0.35, True, False, (0.02, 0.35),
-                   "COP displacement of the tan law, per leg length"),
-    "n_gamma": ParamSpec("n_gamma", "dimensionless", 4.0, 2.0, INF, True, True, (2.1, 4.0),
-                         "tan-law shape factor: gamma = 2 pi / (n_gamma d)"),
-    "mu": ParamSpec("mu", "length", 0.0, -1.0, INF, True, True, (-0.9, 2.0),
-                    "omega2 slope of COP progress against theta, per leg length per rad"),
-    "u_td": ParamSpec("u_td", "speed", 0.0, -INF, INF, True, True, (-1.0, 1.0),
-                      "omega1 COP speed at touchdown"),
-    "rho": ParamSpec("rho", "dimensionless", 0.2, 0.0, 1.0, True, True, (0.01, 0.99),
-                     "VBLA ratio of velocity to gravity direction (eq. 4.9)"),
-}
-
-#: Parameters each law actually reads (others are carried but unused).
-LAW_PARAMS: dict[str, tuple[str, ...]] = {
-    "fixed": (),
-    "tan": ("d", "n_gamma"),
-    "omega1": ("u_td",),
-    "omega2": ("mu",),
-    "angle": ("td_angle",),
-    "vbla": ("rho",),
-}
+__all__ = ["COP_LAWS", "TOUCHDOWN_LAWS", "PARAM_NAMES", "PARAM_SPECS", "ParamSpec", "ModelConfig",
+           "Params"]
 
 
 @dataclass(frozen=True)
@@ -84,10 +21,10 @@ class ModelConfig:
 
     Parameters
     ----------
-    cop : {"fixed", "tan", "omega1", "omega2"}
-        COP law of every stance leg.
-    touchdown : {"angle", "vbla"}
-        Touchdown law.
+    cop : str
+        COP law of every stance leg (a name in :data:`slipfit.models.laws.COP_LAWS`).
+    touchdown : str
+        Touchdown law (a name in :data:`slipfit.models.laws.TOUCHDOWN_LAWS`).
     legs : tuple of two str
         Leg names, e.g. ("R", "L") or ("MP", "LP").
     symmetric : bool
@@ -103,12 +40,8 @@ class ModelConfig:
     vbla_normalised: bool = True
 
     def __post_init__(self) -> None:
-        if self.cop not in COP_LAWS:
-            raise ValueError(f"model.cop = {self.cop!r} is not a COP law; choose one of {COP_LAWS}")
-        if self.touchdown not in TOUCHDOWN_LAWS:
-            raise ValueError(
-                f"model.touchdown = {self.touchdown!r} is not a touchdown law; choose one of {TOUCHDOWN_LAWS}"
-            )
+        cop_law(self.cop)  # raise ValueError naming the choices
+        touchdown_law(self.touchdown)
         legs = tuple(self.legs) if not isinstance(self.legs, str) else (self.legs,)
         if len(legs) != 2 or not all(isinstance(l, str) and l for l in legs) or legs[0] == legs[1]:
             raise ValueError(f"model.legs must be two distinct leg names, got {self.legs!r}")
@@ -117,9 +50,25 @@ class ModelConfig:
             raise ValueError(f"model.symmetric must be true or false, got {self.symmetric!r}")
 
     @property
+    def cop_law(self) -> CopLaw:
+        """The record of the COP law."""
+        return COP_LAWS[self.cop]
+
+    @property
+    def touchdown_law(self) -> TouchdownLaw:
+        """The record of the touchdown law."""
+        return TOUCHDOWN_LAWS[self.touchdown]
+
+    @property
+    def law_params(self) -> tuple[str, ...]:
+        """Names of the parameters the two laws read (COP law first)."""
+        return self.cop_law.param_names + self.touchdown_law.param_names
+
+    @property
     def used_params(self) -> tuple[str, ...]:
         """Names of the parameters this configuration reads."""
-        return ("k", "k_nl") + LAW_PARAMS[self.touchdown] + LAW_PARAMS[self.cop]
+        return (tuple(s.name for s in SPRING_PARAMS) + self.touchdown_law.param_names
+                + self.cop_law.param_names)
 
     def other(self, leg: str) -> str:
         """The other leg's name."""
@@ -148,23 +97,34 @@ class ModelConfig:
 
 @dataclass(frozen=True)
 class Params:
-    """Per-leg parameter values, validated against :data:`PARAM_SPECS`.
+    """Per-leg parameter values, validated against :data:`PARAM_SPECS`, and the per-leg data
+    fields of the COP laws (:data:`slipfit.models.laws.LAW_DATA`, e.g. a measured COP profile).
 
     Use :meth:`from_dict` with SPEC-style input (``{name: value or {leg: value}}``).
     ``values[name][leg]`` is always filled for every parameter and both legs (defaults where
-    the caller gave nothing).
+    the caller gave nothing).  ``data[field][leg]`` keeps a data field as the caller gave it and
+    ``data_constants[field][leg]`` its stance constants (:meth:`LawData.parse`).
     """
 
     legs: tuple[str, str]
     values: dict[str, dict[str, float]] = field(default_factory=dict)
+    data: dict[str, dict[str, Any]] = field(default_factory=dict)
+    data_constants: dict[str, dict[str, tuple[float, ...]]] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        if set(self.data) != set(self.data_constants):
+            consts = {name: {leg: LAW_DATA[name].parse(v, f"params.{name}.{leg}") for leg, v in per.items()}
+                      for name, per in self.data.items()}
+            object.__setattr__(self, "data_constants", consts)
 
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any] | None, legs: tuple[str, str],
                   symmetric: bool = False) -> "Params":
         raw = dict(raw or {})
-        unknown = set(raw) - set(PARAM_NAMES)
+        unknown = set(raw) - set(PARAM_NAMES) - set(LAW_DATA)
         if unknown:
-            raise ValueError(f"unknown parameter(s) {sorted(unknown)}; known: {list(PARAM_NAMES)}")
+            raise ValueError(f"unknown parameter(s) {sorted(unknown)}; known: {list(PARAM_NAMES)}"
+                             + (f" and data fields {list(LAW_DATA)}" if LAW_DATA else ""))
         values: dict[str, dict[str, float]] = {}
         for name in PARAM_NAMES:
             spec = PARAM_SPECS[name]
@@ -185,29 +145,61 @@ class Params:
             if symmetric and len(set(per.values())) > 1:
                 raise ValueError(f"model.symmetric is true but parameter {name} differs per leg: {per}")
             values[name] = per
-        return cls(tuple(legs), values)
+        data: dict[str, dict[str, Any]] = {}
+        for name in LAW_DATA:
+            if name not in raw:
+                continue
+            given = raw[name]
+            per_leg = isinstance(given, Mapping) and given and set(given) <= set(legs)
+            if per_leg:
+                missing = [l for l in legs if l not in given]
+                if missing:
+                    raise ValueError(f"params.{name} is missing leg(s) {missing}")
+                per = {l: given[l] for l in legs}
+            else:
+                per = {l: given for l in legs}
+            if symmetric and per_leg and per[legs[0]] != per[legs[1]]:
+                raise ValueError(f"model.symmetric is true but params.{name} differs per leg")
+            data[name] = per
+        return cls(tuple(legs), values, data)
 
     def get(self, name: str, leg: str) -> float:
         return self.values[name][leg]
 
     def leg(self, leg: str) -> dict[str, float]:
         """All parameters of one leg as ``{name: value}``."""
-        return {n: self.values[n][leg] for n in PARAM_NAMES}
+        return {n: per[leg] for n, per in self.values.items()}
+
+    def leg_data(self, name: str, leg: str) -> tuple[float, ...]:
+        """Stance constants of data field ``name`` for ``leg`` (ValueError if the field is missing)."""
+        try:
+            return self.data_constants[name][leg]
+        except KeyError:
+            raise ValueError(f"params.{name} is missing ({LAW_DATA[name].description})") from None
 
     def replace(self, updates: Mapping[str, Mapping[str, float]]) -> "Params":
-        """A copy with ``{name: {leg: value}}`` changed (validated)."""
+        """A copy with ``{name: {leg: value}}`` changed (validated); data fields are kept."""
         new = {n: dict(v) for n, v in self.values.items()}
         for name, per in updates.items():
             for leg, v in per.items():
                 PARAM_SPECS[name].check(v, f"{name}.{leg}")
                 new[name][leg] = float(v)
-        return Params(self.legs, new)
+        return self.with_values(new)
+
+    def with_values(self, values: Mapping[str, Mapping[str, float]]) -> "Params":
+        """A copy with all scalar values replaced by ``values`` (not validated; data kept)."""
+        return Params(self.legs, {n: dict(v) for n, v in values.items()}, self.data, self.data_constants)
 
     def to_dict(self, names: tuple[str, ...] | None = None) -> dict[str, Any]:
-        """SPEC-style dict: a scalar where both legs agree, else ``{leg: value}``."""
+        """SPEC-style dict: a scalar where both legs agree, else ``{leg: value}``; data fields as
+        given (one value where both legs share it)."""
         out: dict[str, Any] = {}
-        for name in names or PARAM_NAMES:
+        for name in names or tuple(self.values):
             per = self.values[name]
             vals = list(per.values())
             out[name] = vals[0] if all(v == vals[0] for v in vals) else dict(per)
+        if names is None:
+            for name, per in self.data.items():
+                vals = list(per.values())
+                out[name] = vals[0] if all(v == vals[0] for v in vals) else dict(per)
         return out

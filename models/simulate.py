@@ -38,12 +38,14 @@ from scipy.integrate import solve_ivp
 from . import _integrate
 from ._integrate import EventSpec, PhaseIntegrator, SimulationFailure
 from .case import ApexState, parse_case
-from .dynamics import PhaseModel, phase_model, stance_constants, tan_progress, vbla_angle
+from .dynamics import PhaseModel, apex_energy, phase_model
+from .laws import TOUCHDOWN_LAWS, LawKind, Stance, stance_constants
 from .params import ModelConfig, Params
 from .units import Scale
 
 NEWTON_TOL = 1e-13
-"""Absolute tolerance on each algebraic residual |g| (rad for tan, length for omega2)."""
+"""Absolute tolerance on each algebraic residual |g| (in the residual's unit: rad for tan,
+length for omega2)."""
 NEWTON_MAXIT = 40
 METHODS = ("rk", "dop853")
 """Integrators of :func:`simulate`: ``rk`` (default; chunked DOP853-tableau steps inside CasADi,
@@ -99,14 +101,26 @@ def phase_functions(cop_law: str, n_stance: int) -> PhaseFunctions:
 
 
 @lru_cache(maxsize=None)
-def _vbla_function(normalised: bool) -> ca.Function:
-    vx, vy, rho = ca.SX.sym("vx"), ca.SX.sym("vy"), ca.SX.sym("rho")
-    return ca.Function("vbla", [vx, vy, rho], [vbla_angle(vx, vy, rho, normalised)])
+def touchdown_angle_function(td_law: str, normalised: bool) -> ca.Function:
+    """``(vx, vy, law params) -> theta_td`` of a touchdown law (its record's ``angle``) as a
+    CasADi Function (built once per law and variant)."""
+    law = TOUCHDOWN_LAWS[td_law]
+    vx, vy = ca.SX.sym("vx"), ca.SX.sym("vy")
+    par = ca.SX.sym("par", len(law.params))
+    lp = dict(zip(law.param_names, ca.vertsplit(par))) if law.params else {}
+    return ca.Function("td_angle", [vx, vy, par], [law.angle(vx, vy, lp, normalised)])
+
+
+def touchdown_angle(config: ModelConfig, leg_params: Mapping[str, float], vx: float, vy: float) -> float:
+    """Touchdown angle (rad) of ``config``'s touchdown law for a leg landing at velocity (vx, vy)."""
+    law = config.touchdown_law
+    par = [leg_params[n] for n in law.param_names]
+    return float(touchdown_angle_function(law.name, bool(config.vbla_normalised))(vx, vy, par))
 
 
 def vbla_td_angle(vx: float, vy: float, rho: float, normalised: bool = True) -> float:
-    """VBLA touchdown angle (rad) of :func:`slipfit.models.dynamics.vbla_angle` at velocity (vx, vy)."""
-    return float(_vbla_function(bool(normalised))(vx, vy, rho))
+    """VBLA touchdown angle (rad) of :func:`slipfit.models.laws.vbla_angle` at velocity (vx, vy)."""
+    return float(touchdown_angle_function("vbla", bool(normalised))(vx, vy, [rho]))
 
 
 class PhaseEvaluator:
@@ -122,18 +136,20 @@ class PhaseEvaluator:
         Stance constants of the phase's legs (``stance_constants`` of each, concatenated).
     za0 : array_like
         Initial guess of the algebraic COPs (ignored without algebraic states).
-    omega2 : bool
-        Check the omega2 singularity 1 + mu y / l^2 > 0 (the diagonal Jacobian) at every solve.
     where : str
         Text naming the step and phase, for failure messages.
+
+    An algebraic law with a ``regularity`` (e.g. omega2's 1 + mu y / l^2, the diagonal Jacobian)
+    is checked to keep it > 0 at every solve.
     """
 
-    def __init__(self, fns: PhaseFunctions, c, za0, omega2: bool, where: str) -> None:
+    def __init__(self, fns: PhaseFunctions, c, za0, where: str) -> None:
         self.fns = fns
         self.c = np.asarray(c, dtype=float)
         self.na = fns.pm.na
         self.za = np.asarray(za0, dtype=float).reshape(self.na)
-        self.omega2 = omega2
+        law = fns.pm.law
+        self.regularity = f"{law.name} singularity {law.regularity}" if law.regularity else None
         self.where = where
         self._key: bytes | None = None
         self._za_key = self.za
@@ -155,9 +171,8 @@ class PhaseEvaluator:
             za = self.za
             for _ in range(NEWTON_MAXIT // 2):
                 za, g, jd, ode = (np.asarray(v).ravel() for v in self.fns.newton2(xd, za, self.c))
-                if self.omega2 and np.any(jd <= 0):
-                    raise SimulationFailure(
-                        f"omega2 singularity 1 + mu y / l^2 = {jd.min():.3g} <= 0 {self.where}")
+                if self.regularity and np.any(jd <= 0):
+                    raise SimulationFailure(f"{self.regularity} = {jd.min():.3g} <= 0 {self.where}")
                 if np.all(np.abs(g) < NEWTON_TOL) and np.all(np.isfinite(za)):
                     break
             else:
@@ -220,7 +235,7 @@ class Phase:
     cop, cop_speed, fx, fy, length : dict of leg -> ndarray (N,)
         COP position p, dp/dt, GRF of that leg on the body (body weights), leg length.
     residual : dict of leg -> ndarray (N,)
-        Algebraic COP-law residual (tan, omega2; empty otherwise).
+        Algebraic COP-law residual (algebraic laws; empty otherwise).
     energy : ndarray (N,)
         E of eq. 3.1.
     p_td, theta_td : dict of leg -> float
@@ -409,12 +424,13 @@ class Gait:
         return pd.concat(rows, ignore_index=True)
 
     def periodicity_residual(self) -> float | None:
-        """max |difference| of (x - p, y, vx, omega1 COP progress and speed) between the start
-        apex and the apex two steps later (``None`` with fewer than two steps)."""
+        """max |difference| of (x - p, y, vx and the COP law's own states, e.g. omega1's COP
+        progress and speed) between the start apex and the apex two steps later (``None`` with
+        fewer than two steps)."""
         if not self.ok or len(self.apexes) < 3:
             return None
         a, b = self.apexes[0], self.apexes[2]
-        keys = ["dx", "y", "vx"] + (["cop_progress", "cop_speed"] if self.config.cop == "omega1" else [])
+        keys = ["dx", "y", "vx"] + list(self.config.cop_law.periodic_states())
         return float(max(abs(getattr(a, k) - getattr(b, k)) for k in keys))
 
     def to_dict(self, scale: Scale | None = None) -> dict[str, Any]:
@@ -498,9 +514,8 @@ def apex_energy_vx(config: ModelConfig, params: Params, leg: str, dx: float, y: 
     Uses the phase model's energy (eq. 3.1) at zero velocity: vx = sqrt(2 (E - E(v = 0))).
     Raises ValueError if E is below the potential + spring energy at that position.
     """
-    pm = phase_model("fixed", 1)
-    c = stance_constants(-dx, 0.0, params.leg(leg))
-    e0 = float(pm.energy([0.0, y, 0.0, 0.0], [], c))
+    lp = params.leg(leg)
+    e0 = apex_energy(dx, y, 0.0, lp["k"], lp["k_nl"])
     if not math.isfinite(energy) or energy <= e0:
         raise ValueError(f"energy = {energy!r} is not above the apex potential + spring energy "
                          f"{e0:.6g} at dx = {dx!r}, y = {y!r}")
@@ -517,10 +532,14 @@ class _Simulator:
         self._integs: list[PhaseIntegrator] = []
         k_max = max(params.get("k", leg) + abs(params.get("k_nl", leg)) for leg in config.legs)
         self._h = min(_integrate.H_MAX, 0.1 / math.sqrt(max(k_max, 1.0)))
-        self.law = config.cop
+        self.law = config.cop_law
+        self.td_law = config.touchdown_law
         self.rtol, self.atol, self.max_time = rtol, atol, max_time
-        self.omega1 = self.law == "omega1"
-        self.alg = self.law in ("tan", "omega2")
+        self.n_states = self.law.n_states
+        self.alg = self.law.is_algebraic
+        if self.law.data is not None:
+            for leg in config.legs:
+                params.leg_data(self.law.data.name, leg)  # ValueError when missing
         self.events: list[dict[str, Any]] = []
         self.apexes: list[ApexState] = []
         self.phases: list[Phase] = []
@@ -528,12 +547,16 @@ class _Simulator:
 
     # -- helpers -----------------------------------------------------------------------------
     def _stance(self, leg: str, p_td: float, theta_td: float) -> _Stance:
-        return _Stance(leg, p_td, theta_td, stance_constants(p_td, theta_td, self.par.leg(leg)))
+        return _Stance(leg, p_td, theta_td, stance_constants(self.law, p_td, theta_td,
+                                                             self.par.leg(leg), self._data(leg)))
+
+    def _data(self, leg: str) -> tuple[float, ...]:
+        return self.par.leg_data(self.law.data.name, leg) if self.law.data is not None else ()
 
     def _evaluator(self, stances: list[_Stance], za0, where: str) -> PhaseEvaluator:
-        fns = phase_functions(self.law, len(stances))
+        fns = phase_functions(self.law.name, len(stances))
         c = np.concatenate([s.const for s in stances])
-        return PhaseEvaluator(fns, c, za0, self.law == "omega2", where)
+        return PhaseEvaluator(fns, c, za0, where)
 
     def _log(self, leg: str, kind: str, t: float, p: float, xd: np.ndarray, step: int) -> None:
         x, y, vx, vy = (float(v) for v in xd[:4])
@@ -561,20 +584,17 @@ class _Simulator:
                 search_apex: bool) -> _integrate.PhaseResult:
         """One phase with the chunked integrator; events in the order of the dop853 path."""
         if kind == "SS":
-            if self.cfg.touchdown == "angle":
-                mode, q = "angle", math.cos(self.par.get("td_angle", sw))
-            else:
-                mode = "vbla" if self.cfg.vbla_normalised else "vbla_raw"
-                q = self.par.get("rho", sw)
+            mode = self.td_law.name
+            q = self.td_law.event_parameter(self.par.leg(sw), self.cfg.vbla_normalised)
             evs = [EventSpec(0, True, -1), EventSpec(1, True, 1), EventSpec(2, True, -1)]
             if search_apex:
                 evs.append(EventSpec(3, False, -1))
             n = 1
         else:
-            mode, q, n = "angle", 0.0, 2
+            mode, q, n = None, 0.0, 2
             evs = [EventSpec(1, True, 1), EventSpec(2, True, 1), EventSpec(3, True, -1)]
-        integ = PhaseIntegrator(self.law, n, mode, ev.c, q, self.rtol, self.atol, NEWTON_TOL,
-                                self.law == "omega2", ev.where)
+        integ = PhaseIntegrator(self.law.name, n, mode, bool(self.cfg.vbla_normalised), ev.c, q,
+                                self.rtol, self.atol, NEWTON_TOL, ev.where)
         self._integs.append(integ)
         sol = integ.run(xd0, ev.za, t0, t0 + self.max_time, self._h, evs)
         self._h = sol.h_next
@@ -651,31 +671,33 @@ class _Simulator:
             theta_td = float(apex.theta_td)
             if not 0 < theta_td < math.pi / 2:
                 raise ValueError(f"apex.theta_td = {theta_td!r} is outside (0, pi/2)")
-        elif cfg.touchdown == "angle":
-            theta_td = par.get("td_angle", leg)
+        elif not self.td_law.state_dependent:
+            theta_td = float(self.td_law.angle(math.nan, math.nan, par.leg(leg), cfg.vbla_normalised))
         elif self.alg:
             raise ValueError(f"apex.theta_td is missing: the {cfg.cop} law of the start stance needs "
-                             f"its touchdown angle under VBLA touchdown")
+                             f"its touchdown angle under {cfg.touchdown.upper()} touchdown")
         else:
-            theta_td = math.nan  # unknown and unused (fixed/omega1 under VBLA)
+            theta_td = math.nan  # unknown and unused (a COP law that does not read it)
         if apex.y <= 0:
             raise ValueError(f"apex.y = {apex.y!r} must be above the ground (> 0)")
         p = -apex.dx
         theta = math.atan2(apex.dx, apex.y)
-        lp = par.leg(leg)
-        sdot = 0.0
-        if self.law == "fixed":
+        law = self.law
+        names = law.stance_constant_names()
+        const = dict(zip(names, stance_constants(law, 0.0, theta_td, par.leg(leg), self._data(leg))))
+        states = [float(getattr(apex, n)) for n in law.states]
+        if law.kind == LawKind.FIXED:
             if apex.cop_progress != 0:
-                raise ValueError(f"apex.cop_progress = {apex.cop_progress!r} must be 0 for the fixed COP")
+                raise ValueError(f"apex.cop_progress = {apex.cop_progress!r} must be 0 for the "
+                                 f"{law.name} COP")
             s = 0.0
-        elif self.law == "omega1":
-            s, sdot = apex.cop_progress, apex.cop_speed
-        elif self.law == "tan":
-            s = float(tan_progress(theta, theta_td, lp["d"], lp["n_gamma"]))
+        elif law.is_differential:  # p = p(TD) + (the law's COP with p(TD) = 0)
+            s = float(law.cop(Stance(0.0, apex.y, apex.vx, 0.0, None, const,
+                                     dict(zip(law.states, states)))))
         else:
-            s = lp["mu"] * (theta + theta_td)
+            s = float(law.progress(theta, const))
         st = self._stance(leg, p - s, theta_td)
-        xd = [0.0, apex.y, apex.vx, 0.0] + ([s, sdot] if self.omega1 else [])
+        xd = [0.0, apex.y, apex.vx, 0.0] + states
         za = [p] if self.alg else []
         return st, np.array(xd, dtype=float), np.array(za, dtype=float)
 
@@ -744,8 +766,10 @@ class _Simulator:
             th = self._td_angle(sw, z)
             new = self._stance(sw, float(z[0]) + math.sin(th), th)
             self._log(sw, "TD", t, new.p_td, z, step)
-            lp = self.par.leg(sw)
-            xd = np.concatenate([z, [0.0, lp["u_td"]]]) if self.omega1 else z
+            if self.n_states:
+                xd = np.concatenate([z, np.asarray(self.law.touchdown_states(self.par.leg(sw)), float)])
+            else:
+                xd = z
             za = np.concatenate([za_td, [new.p_td]]) if self.alg else za
             # ---------------- double support (st trailing, new leading) ----------------
             where = f"in double support {st.leg}->{sw} (step {step})"
@@ -772,24 +796,25 @@ class _Simulator:
             self._hint(ev, sol, 0, 0)
             a = ev.aux(z)
             self._log(st.leg, "LO", t, a["cop"][0], z, step)
-            xd = np.concatenate([z[:4], z[6:8]]) if self.omega1 else z
+            n = self.n_states
+            xd = np.concatenate([z[:4], z[4 + n:4 + 2 * n]]) if n else z
             za = a["za"][1:] if self.alg else np.zeros(0)
             st = new
             search_apex = True
 
     # -- touchdown law -----------------------------------------------------------------------
     def _td_event(self, leg: str):
-        if self.cfg.touchdown == "angle":
-            h = math.cos(self.par.get("td_angle", leg))
+        lp, norm = self.par.leg(leg), self.cfg.vbla_normalised
+        if not self.td_law.state_dependent:
+            h = math.cos(self.td_law.angle(math.nan, math.nan, lp, norm))
             return lambda t, z: z[1] - h
-        rho, norm = self.par.get("rho", leg), self.cfg.vbla_normalised
-        return lambda t, z: z[1] - math.cos(vbla_td_angle(z[2], z[3], rho, norm))
+        return lambda t, z: z[1] - math.cos(touchdown_angle(self.cfg, lp, z[2], z[3]))
 
     def _td_angle(self, leg: str, z: np.ndarray) -> float:
-        if self.cfg.touchdown == "angle":
-            return self.par.get("td_angle", leg)
-        return vbla_td_angle(float(z[2]), float(z[3]), self.par.get("rho", leg),
-                             self.cfg.vbla_normalised)
+        lp = self.par.leg(leg)
+        if not self.td_law.state_dependent:
+            return float(self.td_law.angle(math.nan, math.nan, lp, self.cfg.vbla_normalised))
+        return touchdown_angle(self.cfg, lp, float(z[2]), float(z[3]))
 
 
 def simulate(config: ModelConfig, params: Params, apex: ApexState, steps: int = 2, *,

@@ -2,11 +2,13 @@
 
 Coordinates of the Poincare section "apex" (vy = 0, highest point of single support):
 
-- fixed pivot: ``(dx, y)`` at the energy of the given apex (vx follows from E, which the fixed
-  pivot conserves), as the thesis' 2 x 2 Jacobian of (Delta x, y).  Using vx as well would only add
-  the trivial eigenvalue 1 of the conserved energy.
-- moving COP (tan, omega1, omega2): ``(dx, y, vx)``; omega1 adds its own state
-  ``(cop_progress, cop_speed)``.  Energy is not conserved, so vx is a coordinate.
+- a COP law that conserves energy (the fixed pivot): ``(dx, y)`` at the energy of the given apex
+  (vx follows from E), as the thesis' 2 x 2 Jacobian of (Delta x, y).  Using vx as well would
+  only add the trivial eigenvalue 1 of the conserved energy.
+- a moving COP (tan, omega1, omega2, ...): ``(dx, y, vx)``, then the law's own states (omega1:
+  ``(cop_progress, cop_speed)``).  Energy is not conserved, so vx is a coordinate.
+
+The coordinates come from the COP law's record (:meth:`CopLaw.return_map_coordinates`).
 
 The map sends an apex on leg i to the next apex on the same footing: one step for a symmetric
 gait (identical legs: the state relative to the new stance COP is compared, the leg name changes),
@@ -20,6 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from .case import ApexState
+from .dynamics import apex_energy
 from .params import ModelConfig, Params
 from .simulate import apex_energy_vx, simulate
 
@@ -31,11 +34,7 @@ Jacobian entries (and well-separated eigenvalues) are accurate to about 1e-6."""
 
 def coordinate_names(config: ModelConfig) -> tuple[str, ...]:
     """Names of the return-map coordinates of ``config`` (see module docstring)."""
-    if config.cop == "fixed":
-        return ("dx", "y")
-    if config.cop == "omega1":
-        return ("dx", "y", "vx", "cop_progress", "cop_speed")
-    return ("dx", "y", "vx")
+    return config.cop_law.return_map_coordinates()
 
 
 def apex_coordinates(config: ModelConfig, apex: ApexState) -> np.ndarray:
@@ -57,19 +56,16 @@ def _apex_from(config: ModelConfig, params: Params, base: ApexState, z: np.ndarr
                energy: float | None) -> ApexState:
     names = coordinate_names(config)
     vals = dict(zip(names, (float(v) for v in z)))
-    if config.cop == "fixed":
+    if config.cop_law.conserves_energy:
         vals["vx"] = apex_energy_vx(config, params, base.leg, vals["dx"], vals["y"], energy)
     return replace(base, **vals)
 
 
 def _energy(config: ModelConfig, params: Params, apex: ApexState) -> float | None:
-    if config.cop != "fixed":
+    if not config.cop_law.conserves_energy:
         return None
-    from .dynamics import phase_model, stance_constants
-
-    pm = phase_model("fixed", 1)
-    c = stance_constants(-apex.dx, 0.0, params.leg(apex.leg))
-    return float(pm.energy([0.0, apex.y, apex.vx, 0.0], [], c))
+    lp = params.leg(apex.leg)
+    return apex_energy(apex.dx, apex.y, apex.vx, lp["k"], lp["k_nl"])
 
 
 def apex_return_map(config: ModelConfig, params: Params, apex: ApexState,

@@ -24,7 +24,27 @@ SI_UNITS: dict[str, str] = {
     "energy": "J",
     "frequency": "1/s",
     "angle": "rad",
+    "length_per_angle": "m/rad",
     "dimensionless": "1",
+    "percent": "%",
+}
+
+#: Names of the non-dimensional unit of every kind (SPEC section 1).
+ND_UNITS: dict[str, str] = {
+    "time": "sqrt(l0/g)",
+    "length": "l0",
+    "speed": "sqrt(g l0)",
+    "acceleration": "g",
+    "force": "m g",
+    "stiffness": "m g / l0",
+    "stiffness_nl": "m g / l0^3",
+    "power": "m g sqrt(g l0)",
+    "energy": "m g l0",
+    "frequency": "sqrt(g/l0)",
+    "angle": "rad",
+    "length_per_angle": "l0/rad",
+    "dimensionless": "1",
+    "percent": "%",
 }
 
 
@@ -66,7 +86,9 @@ class Scale:
             "energy": m * G * l0,
             "frequency": 1.0 / t,
             "angle": 1.0,
+            "length_per_angle": l0,
             "dimensionless": 1.0,
+            "percent": 1.0,
         }
         try:
             return factors[kind]

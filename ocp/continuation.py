@@ -10,63 +10,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from slipfit.models.params import Params
 from slipfit.models.stability import return_map_eigenvalues
 
+from .homotopy import easy_values, homotopy_solve, march
 from .solve import GaitProblem, GaitResult
 
-#: Parameter values from which each COP law's gaits are easiest to reach (a moving COP that
-#: moves gently, or not at all).
-EASY_VALUES: dict[str, dict[str, float]] = {
-    "tan": {"n_gamma": 4.0},
-    "omega2": {"mu": 0.0},
-    "omega1": {"u_td": 0.0},
-    "fixed": {},
-}
-
-
-def _blend(a: Params, b: Params, lam: float) -> Params:
-    vals = {n: {l: (1 - lam) * a.values[n][l] + lam * b.values[n][l] for l in a.legs} for n in a.values}
-    return Params(a.legs, vals)
-
-
-def march(problem: GaitProblem, start: GaitResult, p0: Params, p1: Params, g0: float, g1: float,
-          hook_values: dict[str, Any] | None = None, *, first_step: float = 0.25,
-          min_step: float = 1 / 64, max_solves: int = 40) -> GaitResult | None:
-    """Walk from the solved ``start`` at (p0, g0) to (p1, g1) along a straight line, halving the
-    step on failure.  Returns the solved end point or None."""
-    lam, step, cur, n = 0.0, first_step, start, 0
-    while lam < 1.0 and n < max_solves:
-        nxt = min(1.0, lam + step)
-        res = problem.solve(_blend(p0, p1, nxt), (1 - nxt) * g0 + nxt * g1, warm=cur,
-                            hook_values=hook_values, warm_duals=False)
-        n += 1
-        if res.solved:
-            lam, cur = nxt, res
-            step = min(step * 1.5, 0.5)
-        else:
-            step /= 2
-            if step < min_step:
-                return None
-    return cur if lam >= 1.0 else None
-
-
-def homotopy_solve(problem: GaitProblem, params: Params, gait_value: float,
-                   hook_values: dict[str, Any] | None = None) -> GaitResult | None:
-    """Solve at an easier parameter set of the same laws, then continue to ``params``."""
-    easy = EASY_VALUES.get(problem.case.config.cop, {})
-    upd = {n: {l: v for l in params.legs} for n, v in easy.items()
-           if any(params.values[n][l] != v for l in params.legs)}
-    if not upd:
-        return None
-    p0 = params.replace(upd)
-    start = problem._solve(p0, gait_value, hook_values=hook_values)
-    if not start.solved:
-        return None
-    res = march(problem, start, p0, params, gait_value, gait_value, hook_values)
-    if res is not None:
-        res.notes.append(f"homotopy from {upd} to the given values")
-    return res
+__all__ = ["family", "easy_values", "homotopy_solve", "march"]
 
 
 def family(case: dict, quantity: str, values: Sequence[float], *, leg: str | None = None,

@@ -28,38 +28,38 @@ class GaitGuess:
     theta_td: dict[str, float]
     apex_y: float
     apex_vx: float
-    apex_law: tuple[float, float] = (0.0, 0.0)
+    apex_law: tuple[float, ...] = ()
 
 
 def initial_point(nlp, guess: GaitGuess, params: Params) -> np.ndarray:
     """Fill the NLP's decision vector from ``guess`` (free parameters at their given values)."""
     x0 = np.zeros(nlp.x.numel())
+    lay = nlp.layout
     colloc = nlp.colloc
     for (name, leg) in nlp.free:
-        x0[nlp.block(f"param:{name}.{leg}")] = params.get(name, leg)
+        x0[lay.param(name, leg)] = params.get(name, leg)
     for i, ph in enumerate(guess.phases):
-        x0[nlp.block(f"T{i}")] = ph.T
-        info = nlp.phase_sizes[i]
-        N, nd, na, K = info["N"], info["nd"], info["na"], colloc.degree
+        x0[lay.duration(i)] = ph.T
+        pb = lay.phase(i)
+        N, K = pb.N, colloc.degree
         h = ph.T / N
-        X = np.concatenate([ph.state(ph.t0 + h * (k + 1)) for k in range(N)])
-        Xc = np.concatenate([ph.state(ph.t0 + h * (k + colloc.tau[j])) for k in range(N) for j in range(1, K + 1)])
-        x0[nlp.block(f"ph{i}:X")] = X
-        x0[nlp.block(f"ph{i}:Xc")] = Xc
-        if na:
-            x0[nlp.block(f"ph{i}:Z")] = np.concatenate([ph.alg(ph.t0 + h * (k + 1)) for k in range(N)])
-            x0[nlp.block(f"ph{i}:Zc")] = np.concatenate(
+        x0[pb.X] = np.concatenate([ph.state(ph.t0 + h * (k + 1)) for k in range(N)])
+        x0[pb.Xc] = np.concatenate([ph.state(ph.t0 + h * (k + colloc.tau[j]))
+                                    for k in range(N) for j in range(1, K + 1)])
+        if pb.na:
+            x0[pb.Z] = np.concatenate([ph.alg(ph.t0 + h * (k + 1)) for k in range(N)])
+            x0[pb.Zc] = np.concatenate(
                 [ph.alg(ph.t0 + h * (k + colloc.tau[j])) for k in range(N) for j in range(1, K + 1)])
-    if nlp.has_block("ph0:z0"):
-        x0[nlp.block("ph0:z0")] = guess.phases[0].alg(guess.phases[0].t0)
-    x0[nlp.block("apex:y")] = guess.apex_y
-    x0[nlp.block("apex:vx")] = guess.apex_vx
-    if nlp.has_block("apex:law"):
-        x0[nlp.block("apex:law")] = guess.apex_law
+    if lay.first_cop is not None:
+        x0[lay.first_cop] = guess.phases[0].alg(guess.phases[0].t0)
+    x0[lay.apex_y] = guess.apex_y
+    x0[lay.apex_vx] = guess.apex_vx
+    if lay.apex_law is not None:
+        x0[lay.apex_law] = guess.apex_law
     for s, v in guess.p_td.items():
-        if nlp.has_block(f"p_td:{s}"):
-            x0[nlp.block(f"p_td:{s}")] = v
+        if lay.p_td(s) is not None:
+            x0[lay.p_td(s)] = v
     for s, v in guess.theta_td.items():
-        if nlp.has_block(f"theta_td:{s}"):
-            x0[nlp.block(f"theta_td:{s}")] = v
+        if lay.theta_td(s) is not None:
+            x0[lay.theta_td(s)] = v
     return np.clip(x0, nlp.lbx, nlp.ubx)

@@ -20,8 +20,10 @@ def _window_phase(gait: Gait, t: float):
     return gait.phases[-1] if t > gait.phases[-1].t[-1] else gait.phases[0]
 
 
-def guess_from_gait(gait: Gait, plan: PhasePlan, cop_law: str) -> GaitGuess:
-    """Sample a simulated gait on the NLP's phase plan (the gait must cover the horizon)."""
+def guess_from_gait(gait: Gait, plan: PhasePlan) -> GaitGuess:
+    """Sample a simulated gait on the NLP's phase plan (the gait must cover the horizon): the
+    states of the gait's COP law (its record says which) and the algebraic COPs."""
+    law = gait.config.cop_law
     evs = [e for e in gait.events if e["t"] > 1e-12]
     times, i = [], 0
     for ph in plan.phases:
@@ -46,14 +48,14 @@ def guess_from_gait(gait: Gait, plan: PhasePlan, cop_law: str) -> GaitGuess:
             sp = _window_phase(gait, min(max(t, t0), t1))
             a = sp.at(t)
             xd = list(a["xd"][:4])
-            if cop_law == "omega1":
-                for leg in legs:
-                    j = sp.legs.index(leg)
-                    xd += [a["cop"][j] - sp.p_td[leg], a["cop_speed"][j]]
+            for leg in legs if law.is_differential else ():
+                j = sp.legs.index(leg)
+                known = {"cop_progress": a["cop"][j] - sp.p_td[leg], "cop_speed": a["cop_speed"][j]}
+                xd += [known[n] for n in law.states]
             return np.array(xd)
 
         def alg(t, legs=legs, t0=t0, t1=t1):
-            if cop_law not in ("tan", "omega2"):
+            if not law.is_algebraic:
                 return np.zeros(0)
             sp = _window_phase(gait, min(max(t, t0), t1))
             a = sp.at(t)
@@ -61,19 +63,21 @@ def guess_from_gait(gait: Gait, plan: PhasePlan, cop_law: str) -> GaitGuess:
 
         phases.append(PhaseGuess(t0, t1 - t0, state, alg))
     a0 = gait.apexes[0]
-    return GaitGuess(phases, p_td, theta_td, a0.y, a0.vx, (a0.cop_progress, a0.cop_speed))
+    return GaitGuess(phases, p_td, theta_td, a0.y, a0.vx, tuple(getattr(a0, n) for n in law.states))
 
 
 def start_apex(config: ModelConfig, params: Params, leg: str, y: float, *, dx: float = 0.0,
                apex_speed: float | None = None, energy: float | None = None,
                apex: ApexState | None = None) -> ApexState | None:
     """An apex state at height ``y`` with the given speed or energy (None if E is too low)."""
-    th = params.get("td_angle", leg)
+    th = config.touchdown_law.guess_angle(params.leg(leg))
     if apex is not None and apex.theta_td is not None:
         th = apex.theta_td
-    law = (apex.cop_progress, apex.cop_speed) if apex is not None else (0.0, params.get("u_td", leg))
-    if config.cop != "omega1":
-        law = (0.0, 0.0)
+    cop = config.cop_law
+    states = {"cop_progress": 0.0, "cop_speed": 0.0}
+    if cop.is_differential:
+        states.update(zip(cop.states, cop.touchdown_states(params.leg(leg))) if apex is None else
+                      {n: getattr(apex, n) for n in cop.states})
     if apex_speed is not None:
         vx = apex_speed
     else:
@@ -83,7 +87,7 @@ def start_apex(config: ModelConfig, params: Params, leg: str, y: float, *, dx: f
             return None
     if not (vx > 0 and math.isfinite(vx)):
         return None
-    return ApexState(leg, dx, y, vx, law[0], law[1], th)
+    return ApexState(leg, dx, y, vx, states["cop_progress"], states["cop_speed"], th)
 
 
 def find_walking_start(config: ModelConfig, params: Params, steps: int, *, leg: str,
@@ -97,8 +101,9 @@ def find_walking_start(config: ModelConfig, params: Params, steps: int, *, leg: 
         if g.ok:
             return g, "initial guess: simulation from the given apex"
         tried.append(f"given apex: {g.status}")
-    th = params.get("td_angle", leg) if apex is None or apex.theta_td is None else apex.theta_td
-    y_lo = math.cos(th) + 1e-3 if config.touchdown == "angle" else 0.85
+    td = config.touchdown_law
+    th = td.guess_angle(params.leg(leg)) if apex is None or apex.theta_td is None else apex.theta_td
+    y_lo = td.lowest_apex(th)
     dx0 = apex.dx if apex is not None else 0.0
     best, best_res = None, math.inf
     for y in np.linspace(y_lo, 0.9995, n_scan):

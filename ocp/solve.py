@@ -19,6 +19,7 @@ from slipfit.models.params import PARAM_SPECS, Params
 from slipfit.models.simulate import Gait, event_mismatch, simulate
 
 from .guess import initial_point
+from .homotopy import homotopy_solve
 from .phases import phase_plan
 from .simguess import find_walking_start, guess_from_gait
 from .transcription import GaitNLP, ObjectiveHook
@@ -210,8 +211,8 @@ class GaitProblem:
                                c.apex.leg if c.apex is not None else c.config.legs[0])
         self.gait_free = c.gait_quantity in c.free
         self.notes: list[str] = []
-        moving = c.config.cop != "fixed"
-        if moving and not c.config.symmetric and not self.free and not self.gait_free:
+        if c.config.cop_law.frees_vx_when_asymmetric and not c.config.symmetric and not self.free \
+                and not self.gait_free:
             self.gait_free = True
             self.notes.append(f"asymmetric gait with a moving COP: vx periodicity is independent, so "
                               f"{c.gait_quantity} was freed (kept closest to {c.gait_value:g})")
@@ -245,7 +246,7 @@ class GaitProblem:
         Use it as ``warm`` of :meth:`solve` to start on another mesh than a result's."""
         c = self.case
         params = params or c.params
-        guess = guess_from_gait(gait, self.plan, c.config.cop)
+        guess = guess_from_gait(gait, self.plan)
         if mesh is None:
             mesh = mesh_for(params, [p.T for p in guess.phases], self.options)
         mesh = [min(int(n), self.options.max_intervals) for n in mesh]
@@ -272,17 +273,16 @@ class GaitProblem:
         ``warm``: start from that result (primal and, with ``warm_duals``, dual values and IPOPT's
         warm-start options).  Without ``warm``, the guess is a forward simulation; if the solve
         then fails, ``homotopy`` continues from an easier gait of the same laws (see
-        :func:`slipfit.ocp.continuation.homotopy_start`).  ``ipopt``: IPOPT options for this
+        :func:`slipfit.ocp.homotopy.homotopy_solve`).  ``ipopt``: IPOPT options for this
         solve only (on top of the problem's), e.g. a tighter ``max_wall_time``.  ``refinements``:
         mesh doublings allowed for this solve (default: the options' ``max_refinements``; 0 for
         an exploratory solve whose result is only a warm start, see :meth:`converged`).
         """
-        res = self._solve(params, gait_value, warm=warm, hook_values=hook_values,
+        res = self.solve_once(params, gait_value, warm=warm, hook_values=hook_values,
                           guess_gait=guess_gait, warm_duals=warm_duals, ipopt=ipopt,
                           refinements=refinements)
         if res.solved or warm is not None or not homotopy:
             return res
-        from .continuation import homotopy_solve
         alt = homotopy_solve(self, params or self.case.params,
                              self.case.gait_value if gait_value is None else gait_value, hook_values)
         if alt is not None and alt.solved:
@@ -291,10 +291,11 @@ class GaitProblem:
             return alt
         return res
 
-    def _solve(self, params: Params | None = None, gait_value: float | None = None, *,
-               warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
-               guess_gait: Gait | None = None, warm_duals: bool = True,
-               ipopt: Mapping[str, Any] | None = None, refinements: int | None = None) -> GaitResult:
+    def solve_once(self, params: Params | None = None, gait_value: float | None = None, *,
+                   warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
+                   guess_gait: Gait | None = None, warm_duals: bool = True,
+                   ipopt: Mapping[str, Any] | None = None, refinements: int | None = None) -> GaitResult:
+        """:meth:`solve` without the homotopy fallback (mesh refinement included)."""
         c = self.case
         params = params or c.params
         gv = c.gait_value if gait_value is None else gait_value
@@ -317,7 +318,7 @@ class GaitProblem:
                 if gait0 is None:
                     return GaitResult("infeasible", f"no initial guess: {report}", c, params,
                                       wall_s=time.perf_counter() - t_start, notes=notes)
-            guess = guess_from_gait(gait0, self.plan, c.config.cop)
+            guess = guess_from_gait(gait0, self.plan)
             mesh = mesh_for(params, [p.T for p in guess.phases], opts)
             nlp = build_nlp(c, self.free, self.gait_free, mesh, opts, self.hook, self.hook_key)
         iterations = 0
@@ -327,7 +328,7 @@ class GaitProblem:
             pvec = nlp.parameter_vector(params, gv, hook_values)
             if x0 is None:
                 if guess is None:
-                    guess = guess_from_gait(gait0, nlp.plan, c.config.cop)
+                    guess = guess_from_gait(gait0, nlp.plan)
                 x0 = initial_point(nlp, guess, params)
             warm_run = lam_x0 is not None
             solver = nlp.solver(warm=warm_run, ipopt={**dict(opts.ipopt), **dict(ipopt or {})})
@@ -342,7 +343,7 @@ class GaitProblem:
             x = np.array(sol["x"]).ravel()
             g = np.array(sol["g"]).ravel()
             values = nlp.evaluate(x, pvec)
-            sparams = Params(c.params.legs, values["params"])
+            sparams = params.with_values(values["params"])
             status_ipopt = stats.get("return_status", "unknown")
             common = dict(case=c, params=sparams, iterations=iterations, mesh=list(mesh), nlp=nlp, x=x,
                           lam_x=np.array(sol["lam_x"]).ravel(), lam_g=np.array(sol["lam_g"]).ravel(),

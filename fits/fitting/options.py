@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from slipfit.models.case import validate_free
-from slipfit.models.params import LAW_PARAMS, ModelConfig
+from slipfit.models.params import ModelConfig
 
 from ..subjects.subject import Subject
 
@@ -207,7 +207,7 @@ def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
         free = _free_list(subject.free)
     if free is None:
         free = ["k"]
-        for name in LAW_PARAMS[config.cop] + LAW_PARAMS[config.touchdown]:
+        for name in config.law_params:
             if name not in params:
                 free.append(name)
         free.append("apex_speed")
