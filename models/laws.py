@@ -78,6 +78,7 @@ class Stance:
     const : stance constants by name (:meth:`CopLaw.stance_constant_names`).
     states : the law's own states by name (differential laws).
     cop_speed : dp/dt where known (for plausibility conditions).
+    l : the leg length where already computed (else from x, y, p).
     """
 
     x: Any
@@ -88,6 +89,7 @@ class Stance:
     const: Mapping[str, Any]
     states: Mapping[str, Any] = field(default_factory=dict)
     cop_speed: Any = None
+    l: Any = None
 
     @property
     def dx(self):
@@ -96,8 +98,8 @@ class Stance:
 
     @property
     def length(self):
-        """Leg length l = hypot(x - p, y)."""
-        return leg_geometry(self.x, self.y, self.p)[1]
+        """Leg length l = hypot(x - p, y) (``l`` when given, e.g. shared with other constraints)."""
+        return self.l if self.l is not None else leg_geometry(self.x, self.y, self.p)[1]
 
     @property
     def theta(self):

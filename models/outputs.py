@@ -1,52 +1,206 @@
-"""Outputs of a periodic gait (SPEC section 6): names, unit kinds, and their computation."""
+"""Outputs of a periodic gait (SPEC section 6): one record per output, read by every layer.
+
+Each :class:`OutputSpec` says how its value is keyed (:class:`Keying`: per gait, per leg, or per
+step keyed by the step's LEADING leg), its unit kind (the SI unit follows from
+:mod:`slipfit.models.units`, never from a second table), and how it is computed:
+
+- ``formula(ev)``: the SPEC section 6 formula on the events of one stride
+  (:class:`StrideEvents`).  The same formula runs on the numbers of a simulated event list
+  (:func:`stride_outputs`) and on the CasADi symbols of the NLP's events
+  (``GaitSymbols.spatiotemporal`` in :mod:`slipfit.ocp.transcription`): the NLP expresses such
+  an output exactly (``nlp = NLP_EXACT``).
+- outputs of the trajectory between events (peak vertical force, COM excursion) have a numeric
+  version on the simulated gait's dense output (``from_trajectory``) and a symbolic version on
+  the NLP's mesh nodes and collocation points (``from_nodes``, a smooth maximum: ``nlp =
+  NLP_SAMPLED`` with the accuracy ``nlp_tolerance`` stated in the record).
+- ``cadence`` exists in SI only (steps/min, the step frequency of the leading leg's step).
+
+Per-leg outputs are ``{leg: value}``; per-gait outputs a plain number.
+"""
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Any, Callable, Protocol
 
+import casadi as ca
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from .units import Scale
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .simulate import Gait, Phase
-
-#: Output name -> (unit kind of :mod:`slipfit.models.units`, per-leg?).  Per-leg outputs are
-#: ``{leg: value}``; double_support, step_time, step_length, step_frequency and
-#: double_support_pct are keyed by the LEADING leg of the step.
-OUTPUT_KINDS: dict[str, tuple[str, bool]] = {
-    "stance_time": ("time", True),
-    "single_support": ("time", True),
-    "double_support": ("time", True),
-    "step_time": ("time", True),
-    "step_length": ("length", True),
-    "step_frequency": ("frequency", True),
-    "single_support_pct": ("dimensionless", True),
-    "double_support_pct": ("dimensionless", True),
-    "cop_displacement": ("length", True),
-    "peak_fy": ("force", True),
-    "theta_td": ("angle", True),
-    "theta_lo": ("angle", True),
-    "stride_time": ("time", False),
-    "stride_length": ("length", False),
-    "speed": ("speed", False),
-    "apex_speed": ("speed", False),
-    "com_excursion": ("length", False),
-    "energy": ("energy", False),
-}
-#: Outputs that exist in SI only: cadence[j] = 60 / step_time[j] in steps/min.
-SI_ONLY_OUTPUTS: dict[str, str] = {"cadence": "steps/min"}
+from .units import ND_UNITS, SI_UNITS, Scale
 
 
-def _first(events: list[dict], leg: str, kind: str, after: float = -math.inf) -> dict:
-    for e in events:
-        if e["leg"] == leg and e["kind"] == kind and e["t"] > after:
-            return e
-    raise RuntimeError(f"no {kind} event of leg {leg!r} after t = {after:.6g} in the stride")
+class Keying(StrEnum):
+    """How an output is keyed (SPEC section 6)."""
+
+    GAIT = "gait"                # one number per gait
+    LEG = "leg"                  # per leg: the leg whose stance (or swing) it describes
+    LEADING_LEG = "leading leg"  # per step: keyed by the LEADING leg j of the step i -> j
 
 
-def _refined_extreme(phases: list["Phase"], leg: str | None, what: str, t0: float, t1: float,
+NLP_EXACT = "exact"
+"""The NLP's value is the formula on its event times and positions (equal to the re-simulated
+value to the verification tolerance)."""
+NLP_SAMPLED = "sampled"
+"""The NLP's value is a smooth extremum over its mesh nodes and collocation points (equal to the
+re-simulated value within the record's ``nlp_tolerance``)."""
+
+
+@dataclass(frozen=True)
+class StrideEvents:
+    """The events of one stride (two steps from the first apex, t = 0 there), as numbers
+    (a simulation) or CasADi symbols (the NLP).
+
+    ``i`` is the stance leg at the first apex, ``j`` the other.  In time order: TD of j, LO of i,
+    TD of i, LO of j, the apex two steps later at ``T`` (the stride time).  ``p_*`` are COP
+    positions at those events (``p_td_i0``: the touchdown COP of i's stance at the first apex),
+    ``theta_td_*`` touchdown angles (positive), ``theta_lo_*`` leg angles at lift-off.
+    """
+
+    i: str
+    j: str
+    T: Any
+    t_td_j: Any
+    t_lo_i: Any
+    t_td_i: Any
+    t_lo_j: Any
+    p_td_i0: Any
+    p_td_j: Any
+    p_lo_i: Any
+    p_td_i: Any
+    p_lo_j: Any
+    theta_td_j: Any
+    theta_td_i: Any
+    theta_lo_i: Any
+    theta_lo_j: Any
+    apex_speed: Any
+    energy: Any
+
+    @property
+    def step_time(self) -> dict[str, Any]:
+        """Keyed by the leading leg: t_TD,j - t_TD,i (the step i -> j wraps over the stride)."""
+        return {self.j: self.t_td_j + self.T - self.t_td_i, self.i: self.t_td_i - self.t_td_j}
+
+    @property
+    def step_length(self) -> dict[str, Any]:
+        """Keyed by the leading leg: p_j(TD) - p_i(TD), heel to heel."""
+        return {self.j: self.p_td_j - self.p_td_i0, self.i: self.p_td_i - self.p_td_j}
+
+    @property
+    def single_support(self) -> dict[str, Any]:
+        """Per leg: the time it is the only leg on the ground (t_TD,other - t_LO,other)."""
+        return {self.i: self.t_td_j + self.T - self.t_lo_j, self.j: self.t_td_i - self.t_lo_i}
+
+    @property
+    def double_support(self) -> dict[str, Any]:
+        """Keyed by the leading leg j: t_LO,i - t_TD,j."""
+        return {self.j: self.t_lo_i - self.t_td_j, self.i: self.t_lo_j - self.t_td_i}
+
+    @property
+    def stride_length(self):
+        return self.p_td_i - self.p_td_i0
+
+
+class TrajectorySamples(Protocol):
+    """What ``from_nodes`` reads of the NLP (implemented by ``GaitSymbols``): symbolic samples
+    over one stride at every mesh node and collocation point."""
+
+    def stance_fy(self, leg: str) -> list: ...   # vertical GRF of ``leg`` over its stance
+
+    def com_heights(self) -> list: ...           # y over the stride
+
+
+#: Sharpness of the smooth extrema of sampled outputs (per unit of the sampled quantity): the
+#: log-sum-exp exceeds the sample maximum by at most ln(n) / SMOOTH_MAX_SHARPNESS.
+SMOOTH_MAX_SHARPNESS = 1.0e4
+
+
+def smooth_max(values: list, sharpness: float = SMOOTH_MAX_SHARPNESS):
+    """Log-sum-exp maximum of CasADi samples, shifted by their maximum (smooth, never below the
+    largest sample, at most ln(n)/sharpness above it)."""
+    v = ca.vertcat(*values)
+    m = ca.mmax(v)
+    return m + ca.log(ca.sum1(ca.exp(sharpness * (v - m)))) / sharpness
+
+
+def smooth_min(values: list, sharpness: float = SMOOTH_MAX_SHARPNESS):
+    """Log-sum-exp minimum (see :func:`smooth_max`)."""
+    return -smooth_max([-v for v in values], sharpness)
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """Record of one SPEC section 6 output (see the module docstring).
+
+    Parameters
+    ----------
+    name, description : str
+    keying : Keying
+    unit_kind : str
+        Kind of :data:`slipfit.models.units.SI_UNITS`; the value is non-dimensional.
+    formula : callable(StrideEvents) -> value, optional
+        Exact formula on the stride's events (numbers or symbols).
+    from_trajectory : callable(gait, StrideEvents) -> value, optional
+        Numeric value from a simulated gait's dense output (outputs between events).
+    from_nodes : callable(TrajectorySamples, StrideEvents) -> value, optional
+        Symbolic value at the NLP's nodes (outputs between events).
+    nlp : {NLP_EXACT, NLP_SAMPLED} or None
+        How the NLP expresses it (None: not at all).
+    nlp_tolerance : float
+        NLP_SAMPLED: how far the NLP value may lie from the re-simulated one (unit of the output).
+    target : bool
+        Whether a subject may give it as a fit target.
+    sign : {"positive", "nonnegative", "percent", "any"}
+        Admissible target values ("percent": in (0, 100]).
+    si_only : bool
+        Reported in SI only (cadence).
+    thesis_target : bool
+        One of the thesis' six spatio-temporal targets of the stroke fits (sec. 4.3.1).
+    """
+
+    name: str
+    description: str
+    keying: Keying
+    unit_kind: str
+    formula: Callable[[StrideEvents], Any] | None = None
+    from_trajectory: Callable[[Any, StrideEvents], Any] | None = None
+    from_nodes: Callable[[TrajectorySamples, StrideEvents], Any] | None = None
+    nlp: str | None = NLP_EXACT
+    nlp_tolerance: float = 0.0
+    target: bool = True
+    sign: str = "positive"
+    si_only: bool = False
+    thesis_target: bool = False
+
+    @property
+    def per_leg(self) -> bool:
+        return self.keying != Keying.GAIT
+
+    @property
+    def si_unit(self) -> str:
+        return SI_UNITS[self.unit_kind]
+
+    @property
+    def nd_unit(self) -> str:
+        return ND_UNITS[self.unit_kind]
+
+    def numeric(self, gait, ev: StrideEvents):
+        """Value on a simulated gait (``ev`` its numeric :class:`StrideEvents`)."""
+        return self.formula(ev) if self.formula is not None else self.from_trajectory(gait, ev)
+
+    def symbolic(self, samples: TrajectorySamples, ev: StrideEvents):
+        """Value in the NLP (``ev`` its symbolic :class:`StrideEvents`); None if not expressible."""
+        if self.nlp is None:
+            return None
+        return self.formula(ev) if self.formula is not None else self.from_nodes(samples, ev)
+
+
+# ---------------------------------------------------------------------------------------------
+# Values between events (numeric: dense output of the simulation; symbolic: NLP nodes)
+# ---------------------------------------------------------------------------------------------
+
+def _refined_extreme(phases: list, leg: str | None, what: str, t0: float, t1: float,
                      sign: float) -> float:
     """max (sign = 1) or min (sign = -1) of ``what`` ("fy" of ``leg`` or "y") over [t0, t1].
 
@@ -80,15 +234,132 @@ def _refined_extreme(phases: list["Phase"], leg: str | None, what: str, t0: floa
     return sign * best
 
 
-def stride_outputs(gait: "Gait") -> dict[str, Any]:
-    """SPEC section 6 outputs of the first stride of a simulated gait (non-dimensional).
+def _peak_fy_numeric(gait, ev: StrideEvents) -> dict[str, float]:
+    return {leg: _refined_extreme(gait.phases, leg, "fy", 0.0, ev.T, 1.0) for leg in (ev.i, ev.j)}
+
+
+def _peak_fy_nodes(samples: TrajectorySamples, ev: StrideEvents) -> dict[str, Any]:
+    return {leg: smooth_max(samples.stance_fy(leg)) for leg in (ev.i, ev.j)}
+
+
+def _excursion_numeric(gait, ev: StrideEvents) -> float:
+    y_max = _refined_extreme(gait.phases, None, "y", 0.0, ev.T, 1.0)
+    y_min = _refined_extreme(gait.phases, None, "y", 0.0, ev.T, -1.0)
+    return y_max - y_min
+
+
+def _excursion_nodes(samples: TrajectorySamples, ev: StrideEvents):
+    y = samples.com_heights()
+    return smooth_max(y) - smooth_min(y)
+
+
+# ---------------------------------------------------------------------------------------------
+# The registry
+# ---------------------------------------------------------------------------------------------
+
+#: Output records by name, in the order of a RESULT's ``outputs``.
+OUTPUTS: dict[str, OutputSpec] = {}
+
+
+def register_output(spec: OutputSpec, *, replace: bool = False) -> OutputSpec:
+    """Add ``spec`` to :data:`OUTPUTS` (ValueError if its name is taken, unless ``replace``)."""
+    if spec.name in OUTPUTS and not replace:
+        raise ValueError(f"output {spec.name!r} is already registered")
+    if spec.unit_kind not in SI_UNITS:
+        raise ValueError(f"output {spec.name!r}: unknown unit kind {spec.unit_kind!r}")
+    if spec.formula is None and (spec.from_trajectory is None
+                                 or (spec.nlp is not None and spec.from_nodes is None)):
+        raise ValueError(f"output {spec.name!r} needs a formula, or from_trajectory (and "
+                         "from_nodes when the NLP expresses it)")
+    OUTPUTS[spec.name] = spec
+    return spec
+
+
+def _pct(d: dict, T) -> dict:
+    return {k: 100 * v / T for k, v in d.items()}
+
+
+for _spec in (
+    OutputSpec("stance_time", "t_LO,i - t_TD,i of each leg's stance", Keying.LEG, "time",
+               lambda e: {e.j: e.t_lo_j - e.t_td_j, e.i: e.t_lo_i + e.T - e.t_td_i}),
+    OutputSpec("single_support", "time the leg is the only leg on the ground", Keying.LEG, "time",
+               lambda e: e.single_support, thesis_target=True),
+    OutputSpec("double_support", "t_LO,i - t_TD,j, keyed by the leading leg j", Keying.LEADING_LEG,
+               "time", lambda e: e.double_support, thesis_target=True),
+    OutputSpec("step_time", "t_TD,j - t_TD,i, keyed by the leading leg j", Keying.LEADING_LEG, "time",
+               lambda e: e.step_time),
+    OutputSpec("step_length", "p_j(TD) - p_i(TD) (heel to heel), keyed by the leading leg j",
+               Keying.LEADING_LEG, "length", lambda e: e.step_length, thesis_target=True),
+    OutputSpec("step_frequency", "1 / step_time, keyed by the leading leg", Keying.LEADING_LEG,
+               "frequency", lambda e: {k: 1 / v for k, v in e.step_time.items()}),
+    OutputSpec("single_support_pct", "single support as a share of the stride time", Keying.LEG,
+               "percent", lambda e: _pct(e.single_support, e.T), sign="percent"),
+    OutputSpec("double_support_pct", "double support as a share of the stride time, keyed by the "
+               "leading leg", Keying.LEADING_LEG, "percent", lambda e: _pct(e.double_support, e.T),
+               sign="percent"),
+    OutputSpec("cop_displacement", "p(LO) - p(TD) of each leg's stance", Keying.LEG, "length",
+               lambda e: {e.j: e.p_lo_j - e.p_td_j, e.i: e.p_lo_i - e.p_td_i0}, sign="any"),
+    OutputSpec("peak_fy", "largest vertical GRF of each leg over its stance", Keying.LEG, "force",
+               from_trajectory=_peak_fy_numeric, from_nodes=_peak_fy_nodes, nlp=NLP_SAMPLED,
+               nlp_tolerance=0.02),
+    OutputSpec("theta_td", "touchdown angle of each leg", Keying.LEG, "angle",
+               lambda e: {e.j: e.theta_td_j, e.i: e.theta_td_i}),
+    OutputSpec("theta_lo", "leg angle of each leg at lift-off", Keying.LEG, "angle",
+               lambda e: {e.i: e.theta_lo_i, e.j: e.theta_lo_j}, sign="any"),
+    OutputSpec("stride_time", "time of two steps", Keying.GAIT, "time", lambda e: e.T),
+    OutputSpec("stride_length", "distance of two steps (sum of the step lengths)", Keying.GAIT,
+               "length", lambda e: e.stride_length),
+    OutputSpec("speed", "walking speed = stride length / stride time (not the apex speed)",
+               Keying.GAIT, "speed", lambda e: e.stride_length / e.T),
+    OutputSpec("apex_speed", "COM speed at the first apex", Keying.GAIT, "speed",
+               lambda e: e.apex_speed),
+    OutputSpec("com_excursion", "vertical COM excursion max y - min y over the stride", Keying.GAIT,
+               "length", from_trajectory=_excursion_numeric, from_nodes=_excursion_nodes,
+               nlp=NLP_SAMPLED, nlp_tolerance=2e-3, sign="nonnegative"),
+    OutputSpec("energy", "energy E (eq. 3.1) at the first apex", Keying.GAIT, "energy",
+               lambda e: e.energy, sign="any"),
+    OutputSpec("cadence", "steps per minute = 60 / step_time (s), keyed by the leading leg; SI only",
+               Keying.LEADING_LEG, "cadence", lambda e: {k: 1 / v for k, v in e.step_time.items()},
+               si_only=True),
+):
+    register_output(_spec)
+
+
+def model_outputs() -> list[OutputSpec]:
+    """The records of the non-dimensional outputs (all but the SI-only ones), in order."""
+    return [s for s in OUTPUTS.values() if not s.si_only]
+
+
+def nlp_outputs() -> list[OutputSpec]:
+    """The records the NLP expresses (exactly or sampled), in order."""
+    return [s for s in model_outputs() if s.nlp is not None]
+
+
+#: Output name -> (unit kind, per leg?) of the non-dimensional outputs (derived from
+#: :data:`OUTPUTS`).  Per-leg outputs are ``{leg: value}``; double_support, step_time,
+#: step_length, step_frequency and double_support_pct are keyed by the LEADING leg of the step.
+OUTPUT_KINDS: dict[str, tuple[str, bool]] = {s.name: (s.unit_kind, s.per_leg) for s in model_outputs()}
+#: Outputs that exist in SI only and their SI unit: cadence[j] = 60 / step_time[j] in steps/min.
+SI_ONLY_OUTPUTS: dict[str, str] = {s.name: s.si_unit for s in OUTPUTS.values() if s.si_only}
+
+
+# ---------------------------------------------------------------------------------------------
+# Numeric evaluation on a simulated gait
+# ---------------------------------------------------------------------------------------------
+
+def _first(events: list[dict], leg: str, kind: str, after: float = -math.inf) -> dict:
+    for e in events:
+        if e["leg"] == leg and e["kind"] == kind and e["t"] > after:
+            return e
+    raise RuntimeError(f"no {kind} event of leg {leg!r} after t = {after:.6g} in the stride")
+
+
+def stride_events(gait) -> StrideEvents:
+    """The :class:`StrideEvents` of the first stride of a simulated gait (numbers).
 
     With i the start apex's leg and j the other, the stride [0, T] (T = time of the apex two
-    steps later) holds TD_j, LO_i, TD_i, LO_j.  Stances and steps that straddle t = 0 are
-    wrapped with the stride (exact for a periodic gait): stance_time[i] = t_LO,i + T - t_TD,i,
-    step_time[j] = t_TD,j + T - t_TD,i, single_support[i] = t_TD,j + T - t_LO,j; lengths use the
-    start stance's own touchdown COP p_i(TD) = p - cop_progress of the start apex.
-    Percentages are of the stride time (%); step_frequency is 1 / step_time.
+    steps later) holds TD_j, LO_i, TD_i, LO_j; the start stance's touchdown COP is
+    p_i(TD) = p - cop_progress of the start apex.
     """
     ap = gait.apex_events()
     T = ap[2]["t"]
@@ -100,62 +371,46 @@ def stride_outputs(gait: "Gait") -> dict[str, Any]:
     lo_i = _first(ev, i, "LO", td_j["t"])
     td_i = _first(ev, i, "TD", lo_i["t"])
     lo_j = _first(ev, j, "LO", td_i["t"])
-    p_td_i0 = ap[0]["p"] - a0.cop_progress
-    out: dict[str, Any] = {}
-    out["stance_time"] = {j: lo_j["t"] - td_j["t"], i: lo_i["t"] + T - td_i["t"]}
-    out["single_support"] = {i: td_j["t"] + T - lo_j["t"], j: td_i["t"] - lo_i["t"]}
-    out["double_support"] = {j: lo_i["t"] - td_j["t"], i: lo_j["t"] - td_i["t"]}
-    out["step_time"] = {j: td_j["t"] + T - td_i["t"], i: td_i["t"] - td_j["t"]}
-    out["step_length"] = {j: td_j["p"] - p_td_i0, i: td_i["p"] - td_j["p"]}
-    out["stride_time"] = T
-    out["stride_length"] = td_i["p"] - p_td_i0
-    out["speed"] = out["stride_length"] / T
-    out["step_frequency"] = {k: 1.0 / v for k, v in out["step_time"].items()}
-    out["single_support_pct"] = {k: 100.0 * v / T for k, v in out["single_support"].items()}
-    out["double_support_pct"] = {k: 100.0 * v / T for k, v in out["double_support"].items()}
-    out["cop_displacement"] = {j: lo_j["p"] - td_j["p"], i: lo_i["p"] - p_td_i0}
-    out["peak_fy"] = {leg: _refined_extreme(gait.phases, leg, "fy", 0.0, T, 1.0) for leg in (i, j)}
-    out["theta_td"] = {j: -td_j["theta"], i: -td_i["theta"]}
-    out["theta_lo"] = {i: lo_i["theta"], j: lo_j["theta"]}
-    out["apex_speed"] = a0.vx
-    y_max = _refined_extreme(gait.phases, None, "y", 0.0, T, 1.0)
-    y_min = _refined_extreme(gait.phases, None, "y", 0.0, T, -1.0)
-    out["com_excursion"] = y_max - y_min
-    out["energy"] = float(gait.phases[0].energy[0])
+    return StrideEvents(i, j, T, td_j["t"], lo_i["t"], td_i["t"], lo_j["t"],
+                        ap[0]["p"] - a0.cop_progress, td_j["p"], lo_i["p"], td_i["p"], lo_j["p"],
+                        -td_j["theta"], -td_i["theta"], lo_i["theta"], lo_j["theta"], a0.vx,
+                        float(gait.phases[0].energy[0]))
+
+
+def stride_outputs(gait) -> dict[str, Any]:
+    """SPEC section 6 outputs of the first stride of a simulated gait (non-dimensional).
+
+    Stances and steps that straddle t = 0 are wrapped with the stride (exact for a periodic
+    gait): stance_time[i] = t_LO,i + T - t_TD,i, step_time[j] = t_TD,j + T - t_TD,i,
+    single_support[i] = t_TD,j + T - t_LO,j.  Percentages are of the stride time (%);
+    step_frequency is 1 / step_time.  Every value comes from its :data:`OUTPUTS` record.
+    """
+    ev = stride_events(gait)
     legs = gait.config.legs
-    ordered = {}
-    for name, (kind, per_leg) in OUTPUT_KINDS.items():
-        v = out[name]
-        ordered[name] = {leg: float(v[leg]) for leg in legs} if per_leg else float(v)
-    return ordered
+    out = {}
+    for spec in model_outputs():
+        v = spec.numeric(gait, ev)
+        out[spec.name] = {leg: float(v[leg]) for leg in legs} if spec.per_leg else float(v)
+    return out
 
 
 def outputs_to_si(outputs: dict[str, Any], scale: Scale) -> dict[str, Any]:
     """Convert :func:`stride_outputs` to SI with :class:`Scale` (+ ``cadence`` in steps/min).
 
-    Percentages (kind ``dimensionless``) and angles (rad) are unchanged.
+    Percentages and angles are unchanged.
     """
     si: dict[str, Any] = {}
     for name, value in outputs.items():
-        kind = OUTPUT_KINDS[name][0] if name in OUTPUT_KINDS else "dimensionless"
-        si[name] = scale.to_si(value, kind)
+        spec = OUTPUTS.get(name)
+        si[name] = scale.to_si(value, spec.unit_kind if spec is not None else "dimensionless")
     st = si["step_time"]
     si["cadence"] = {leg: 60.0 / v for leg, v in st.items()}
     return si
 
 
-#: SI unit of every output (for summaries); percentages in %.
 def output_unit(name: str, si: bool) -> str:
-    """Unit string of output ``name`` (non-dimensional unit names when ``si`` is False)."""
-    from .units import SI_UNITS
-
-    if name in SI_ONLY_OUTPUTS:
-        return SI_ONLY_OUTPUTS[name]
-    if name.endswith("_pct"):
-        return "%"
-    kind = OUTPUT_KINDS[name][0]
-    if si:
-        return SI_UNITS[kind]
-    nd = {"time": "sqrt(l0/g)", "length": "l0", "speed": "sqrt(g l0)", "force": "m g",
-          "frequency": "sqrt(g/l0)", "energy": "m g l0", "angle": "rad", "dimensionless": "1"}
-    return nd.get(kind, kind)
+    """Unit string of output ``name`` (the non-dimensional unit's name when ``si`` is False)."""
+    spec = OUTPUTS[name]
+    if spec.si_only:
+        return spec.si_unit
+    return spec.si_unit if si else spec.nd_unit

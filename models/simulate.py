@@ -41,6 +41,7 @@ from .case import ApexState, parse_case
 from .dynamics import PhaseModel, apex_energy, phase_model
 from .laws import TOUCHDOWN_LAWS, LawKind, Stance, stance_constants
 from .params import ModelConfig, Params
+from .status import Status
 from .units import Scale
 
 NEWTON_TOL = 1e-13
@@ -445,7 +446,7 @@ class Gait:
             T = self.stride_time()
             stride = [e for e in self.events if e["t"] <= T + 1e-12]
         out = {
-            "status": "simulated" if self.ok else "fell",
+            "status": str(Status.SIMULATED if self.ok else Status.FELL),
             "message": self.message,
             "model": self.config.to_dict(),
             "params": self.params.to_dict(),
@@ -916,7 +917,7 @@ def simulate_case(case: Mapping[str, Any], steps: int = 2) -> dict[str, Any]:
         gait = simulate(parsed.config, parsed.params, parsed.apex, steps)
         out = gait.to_dict(parsed.scale)
     except ValueError as exc:
-        return {"status": "invalid_input", "message": str(exc), "params": None, "apex": None,
+        return {"status": str(Status.INVALID_INPUT), "message": str(exc), "params": None, "apex": None,
                 "events": [], "outputs": None, "periodicity_residual": None,
                 "solver": {"iterations": None, "wall_s": time.perf_counter() - t0}}
     out["solver"]["wall_s"] = time.perf_counter() - t0

@@ -27,6 +27,7 @@ SI_UNITS: dict[str, str] = {
     "length_per_angle": "m/rad",
     "dimensionless": "1",
     "percent": "%",
+    "cadence": "steps/min",
 }
 
 #: Names of the non-dimensional unit of every kind (SPEC section 1).
@@ -45,6 +46,7 @@ ND_UNITS: dict[str, str] = {
     "length_per_angle": "l0/rad",
     "dimensionless": "1",
     "percent": "%",
+    "cadence": "sqrt(g/l0)",
 }
 
 
@@ -89,6 +91,7 @@ class Scale:
             "length_per_angle": l0,
             "dimensionless": 1.0,
             "percent": 1.0,
+            "cadence": 60.0 / t,
         }
         try:
             return factors[kind]

@@ -17,6 +17,7 @@ import numpy as np
 from slipfit.models.case import ApexState, Case, parse_case
 from slipfit.models.params import PARAM_SPECS, Params
 from slipfit.models.simulate import Gait, event_mismatch, simulate
+from slipfit.models.status import Status
 
 from .guess import initial_point
 from .homotopy import homotopy_solve
@@ -121,7 +122,7 @@ class GaitResult:
 
     ``to_dict()`` gives exactly the SPEC section 9 RESULT (plus a few extra keys)."""
 
-    status: str
+    status: Status
     message: str
     case: Case
     params: Params
@@ -143,12 +144,12 @@ class GaitResult:
 
     @property
     def solved(self) -> bool:
-        return self.status == "solved"
+        return self.status == Status.SOLVED
 
     def to_dict(self) -> dict[str, Any]:
         sim = self.gait.to_dict(self.case.scale) if self.gait is not None and self.gait.ok else None
         out: dict[str, Any] = {
-            "status": self.status,
+            "status": str(self.status),
             "message": self.message,
             "params": self.params.to_dict(),
             "apex": self.apex.to_dict() if self.apex is not None else None,
@@ -234,7 +235,7 @@ class GaitProblem:
         if result.solved:
             return True
         opts = self.options
-        return (result.status == "failed_verification" and result.gait is not None and result.gait.ok
+        return (result.status == Status.FAILED_VERIFICATION and result.gait is not None and result.gait.ok
                 and result.event_error is not None and result.periodicity_residual is not None
                 and result.event_error <= NEAR_TOLERANCE * opts.event_tol
                 and result.periodicity_residual <= NEAR_TOLERANCE * opts.periodic_tol)
@@ -251,7 +252,7 @@ class GaitProblem:
             mesh = mesh_for(params, [p.T for p in guess.phases], self.options)
         mesh = [min(int(n), self.options.max_intervals) for n in mesh]
         nlp = build_nlp(c, self.free, self.gait_free, mesh, self.options, self.hook, self.hook_key)
-        return GaitResult("guess", "starting point from a simulated gait", c, params, gait=gait,
+        return GaitResult(Status.GUESS, "starting point from a simulated gait", c, params, gait=gait,
                           mesh=list(mesh), nlp=nlp, x=initial_point(nlp, guess, params))
 
     def refined(self, result: GaitResult, gait_value: float, *,
@@ -316,7 +317,7 @@ class GaitProblem:
                 gait0, report = self._walking_start(params)
                 notes.append(report)
                 if gait0 is None:
-                    return GaitResult("infeasible", f"no initial guess: {report}", c, params,
+                    return GaitResult(Status.INFEASIBLE, f"no initial guess: {report}", c, params,
                                       wall_s=time.perf_counter() - t_start, notes=notes)
             guess = guess_from_gait(gait0, self.plan)
             mesh = mesh_for(params, [p.T for p in guess.phases], opts)
@@ -352,7 +353,7 @@ class GaitProblem:
             if status_ipopt not in SOLVED_IPOPT:
                 viol = nlp.violations(g)
                 where = "; ".join(f"{n} (by {v:.2e})" for n, v in viol[:4]) or "no constraint group violated"
-                status = "infeasible" if status_ipopt in INFEASIBLE_IPOPT else "not_converged"
+                status = Status.INFEASIBLE if status_ipopt in INFEASIBLE_IPOPT else Status.NOT_CONVERGED
                 return GaitResult(status, f"IPOPT: {status_ipopt}; violated: {where}",
                                   wall_s=time.perf_counter() - t_start, **common)
             ap = values["apex"]
@@ -362,7 +363,7 @@ class GaitProblem:
             ev_err = _event_error(values["events"], gait) if gait.ok else math.inf
             per = gait.periodicity_residual() if gait.ok else None
             if gait.ok and ev_err <= opts.event_tol and per is not None and per <= opts.periodic_tol:
-                return GaitResult("solved", f"solved and verified (IPOPT {status_ipopt}, {iterations} "
+                return GaitResult(Status.SOLVED, f"solved and verified (IPOPT {status_ipopt}, {iterations} "
                                   f"iterations; re-simulation: periodic to {per:.1e}, events to {ev_err:.1e})",
                                   apex=apex, gait=gait, event_error=ev_err, periodicity_residual=per,
                                   wall_s=time.perf_counter() - t_start, **common)
@@ -373,7 +374,7 @@ class GaitProblem:
                 failed.append(f"events differ from the NLP's by {ev_err:.2e} > {opts.event_tol:g}")
             if gait.ok and (per is None or per > opts.periodic_tol):
                 failed.append(f"re-simulation not periodic: residual {per:.2e} > {opts.periodic_tol:g}")
-            last = GaitResult("failed_verification", "; ".join(failed), apex=apex, gait=gait,
+            last = GaitResult(Status.FAILED_VERIFICATION, "; ".join(failed), apex=apex, gait=gait,
                               event_error=ev_err, periodicity_residual=per,
                               wall_s=time.perf_counter() - t_start, **common)
             if attempt == n_refine or min(mesh) >= opts.max_intervals \
@@ -398,7 +399,7 @@ def solve(case: Mapping[str, Any], **options: Any) -> dict[str, Any]:
     try:
         problem = GaitProblem(case, options=options)
     except ValueError as exc:
-        return {"status": "invalid_input", "message": str(exc), "params": None, "apex": None,
+        return {"status": str(Status.INVALID_INPUT), "message": str(exc), "params": None, "apex": None,
                 "events": [], "outputs": None, "periodicity_residual": None,
                 "solver": {"iterations": 0, "wall_s": 0.0}}
     return problem.solve().to_dict()

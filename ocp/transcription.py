@@ -25,6 +25,7 @@ import numpy as np
 
 from slipfit.models.dynamics import phase_model
 from slipfit.models.laws import Stance, leg_geometry, stance_constants
+from slipfit.models.outputs import StrideEvents, nlp_outputs
 from slipfit.models.params import PARAM_NAMES, PARAM_SPECS, ModelConfig
 
 from .collocation import collocation
@@ -83,46 +84,48 @@ class GaitSymbols:
         """The contact of ``leg`` whose touchdown lies inside the horizon."""
         return next(s for s, st in self.plan.stances.items() if st.leg == leg and st.step > 0)
 
-    def spatiotemporal(self) -> dict[str, Any]:
-        """Symbolic SPEC section 6 outputs of one stride (two steps; symmetric gaits mirrored)."""
-        T = self.durations
-        a0 = self.plan.first
-        a = self.plan.stances[a0].leg
+    def stride_events(self) -> StrideEvents:
+        """The stride's events as symbols (two steps; a symmetric gait's second step mirrors the
+        first: same durations, the second step's COPs shifted by one step length)."""
+        E, pl = self.event_times, self.plan
+        a0 = pl.first
+        a = pl.stances[a0].leg
         b = self.config.other(a)
         b1 = f"{b}1"
         if self.config.symmetric:
-            step_t = T[0] + T[1] + T[2]
-            ss = T[0] + T[2]
-            ds = T[1]
+            Ts = E[2]
             sl = self.p_td[b1] - self.p_td[a0]
-            stance = {a: ss + 2 * ds, b: ss + 2 * ds}
-            single = {a: ss, b: ss}
-            double = {a: ds, b: ds}
-            step_time = {a: step_t, b: step_t}
-            step_length = {a: sl, b: sl}
-            cop = {a: self.cop_lo[a0] - self.p_td[a0], b: self.cop_lo[a0] - self.p_td[a0]}
-            th = {a: self.theta_td[b1], b: self.theta_td[b1]}
-        else:
-            a2 = f"{a}2"
-            stance = {a: T[4] + T[5] + T[0] + T[1], b: T[1] + T[2] + T[3] + T[4]}
-            single = {a: T[5] + T[0], b: T[2] + T[3]}
-            double = {b: T[1], a: T[4]}
-            step_time = {b: T[4] + T[5] + T[0], a: T[1] + T[2] + T[3]}
-            step_length = {b: self.p_td[b1] - self.p_td[a0], a: self.p_td[a2] - self.p_td[b1]}
-            cop = {a: self.cop_lo[a0] - self.p_td[a0], b: self.cop_lo[b1] - self.p_td[b1]}
-            th = {a: self.theta_td[a2], b: self.theta_td[b1]}
-        stride_t = step_time[a] + step_time[b]
-        stride_l = step_length[a] + step_length[b]
-        return {
-            "stance_time": stance, "single_support": single, "double_support": double,
-            "step_time": step_time, "step_length": step_length,
-            "step_frequency": {k: 1 / v for k, v in step_time.items()},
-            "single_support_pct": {k: 100 * v / stride_t for k, v in single.items()},
-            "double_support_pct": {k: 100 * v / stride_t for k, v in double.items()},
-            "cop_displacement": cop, "theta_td": th,
-            "stride_time": stride_t, "stride_length": stride_l, "speed": stride_l / stride_t,
-            "apex_speed": self.apex0["vx"],
-        }
+            return StrideEvents(
+                a, b, 2 * Ts, E[0], E[1], Ts + E[0], Ts + E[1],
+                self.p_td[a0], self.p_td[b1], self.cop_lo[a0], self.p_td[b1] + sl, self.cop_lo[a0] + sl,
+                self.theta_td[b1], self.theta_td[b1], self.theta_lo[a0], self.theta_lo[a0],
+                self.apex0["vx"], self.apex0["energy"])
+        a2 = f"{a}2"
+        return StrideEvents(
+            a, b, E[5], E[0], E[1], E[3], E[4],
+            self.p_td[a0], self.p_td[b1], self.cop_lo[a0], self.p_td[a2], self.cop_lo[b1],
+            self.theta_td[b1], self.theta_td[a2], self.theta_lo[a0], self.theta_lo[b1],
+            self.apex0["vx"], self.apex0["energy"])
+
+    def stance_fy(self, leg: str) -> list:
+        """Vertical GRF of ``leg`` at every node of its stance over the stride (a symmetric gait:
+        of either leg, whose contacts in the horizon together make one whole stance)."""
+        out = []
+        for nd in self.nodes:
+            for j, s in enumerate(nd.stances):
+                if self.config.symmetric or self.plan.stances[s].leg == leg:
+                    out += [g[2 * j + 1] for g in nd.grf]
+        return out
+
+    def com_heights(self) -> list:
+        """COM height at every node of the horizon."""
+        return [x[1] for nd in self.nodes for x in nd.xd]
+
+    def spatiotemporal(self) -> dict[str, Any]:
+        """Symbolic SPEC section 6 outputs of one stride that the NLP expresses (their records in
+        :data:`slipfit.models.outputs.OUTPUTS`: the same formulas as the re-simulated values)."""
+        ev = self.stride_events()
+        return {spec.name: spec.symbolic(self, ev) for spec in nlp_outputs()}
 
 
 ObjectiveHook = Callable[[GaitSymbols], ca.SX]
@@ -368,10 +371,12 @@ class GaitNLP:
         law, plan = self.law, self.plan
         consts = {s: self._const_dict(hz, s) for s in ph.stances}
         path_l, path_y = [], []
+        lengths = {}  # leg lengths at the interior nodes, shared by the law's constraints
         # (interior mesh nodes and collocation points; never the TD/LO nodes, where l = 1 is
         # an equality and a duplicate inequality breaks constraint qualification)
         for k in range(1, len(nd_x) - 1):
-            path_l.append(pm.length(nd_x[k], nd_z[k], c))
+            lengths[k] = pm.length(nd_x[k], nd_z[k], c)
+            path_l.append(lengths[k])
             path_y.append(nd_x[k][1])
         if path_l:
             B.constrain(f"springs never pull (l <= 1), {label}", ca.vertcat(*path_l), -ca.inf, 1.0)
@@ -383,7 +388,8 @@ class GaitNLP:
             for k in ks:
                 x = nd_x[k]
                 for j, s in enumerate(ph.stances):
-                    expr.append(pc.expr(Stance(x[0], x[1], x[2], x[3], nd_cop[k][j], consts[s])))
+                    l = lengths[k][j] if k in lengths else None
+                    expr.append(pc.expr(Stance(x[0], x[1], x[2], x[3], nd_cop[k][j], consts[s], l=l)))
             if expr:
                 B.constrain(f"{pc.label}, {label}", ca.vertcat(*expr), pc.lower, pc.upper)
 

@@ -16,7 +16,7 @@ TARGET_KINDS: dict[str, tuple[str, bool]] = {**OUTPUT_KINDS, "cadence": ("cadenc
 #: SI unit of each target, as the subject gives it.
 TARGET_SI_UNITS: dict[str, str] = {
     name: ("steps/min" if name == "cadence" else
-           "%" if kind == "dimensionless" else
+           "%" if kind in ("dimensionless", "percent") else
            {"time": "s", "length": "m", "speed": "m/s", "force": "N", "angle": "rad",
             "frequency": "1/s", "energy": "J"}[kind])
     for name, (kind, _) in TARGET_KINDS.items()
