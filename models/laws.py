@@ -34,6 +34,7 @@ from enum import StrEnum
 from typing import Any, Callable, Mapping, Sequence
 
 import casadi as ca
+import numpy as np
 
 from .paramspec import INF, PARAM_SPECS, SPRING_PARAMS, ParamSpec, register_param
 
@@ -158,12 +159,14 @@ class LawData:
 
     ``parse(raw, where)`` validates a raw value (raising ValueError naming ``where``) and returns
     its ``size`` stance constants (NLP parameters; the law's equations read them as
-    ``const[f"{name}[{m}]"]``)."""
+    ``const[f"{name}[{m}]"]``).  ``example(leg params)``: a raw value for a leg with these
+    parameters in a walking gait (examples, conformance tests)."""
 
     name: str
     size: int
     description: str
     parse: Callable[[Any, str], tuple[float, ...]]
+    example: Callable[[Mapping[str, float]], Any] | None = None
 
     @property
     def constant_names(self) -> tuple[str, ...]:
@@ -209,6 +212,11 @@ class CopLaw:
     conserves_energy : bool
         True for a COP that does no work (fixed pivot): periodic (x - p, y) imply a periodic vx,
         the return map lives at one energy, an asymmetric gait needs no extra free quantity.
+    reversible : bool
+        True when the law is symmetric about mid-stance (the COP's progress antisymmetric about
+        theta = 0, as tan and omega2): a symmetric gait is then time-reversible and its vx repeats
+        with (x - p, y); False: vx periodicity is imposed for symmetric gaits too (one more free
+        quantity, like an asymmetric gait).
     easy_values : dict
         Parameter values from which this law's gaits are easiest to reach (homotopy start).
     template_values : dict
@@ -240,6 +248,7 @@ class CopLaw:
     regularity: str | None = None
     path_constraints: tuple[PathConstraint, ...] = ()
     conserves_energy: bool = False
+    reversible: bool = True
     easy_values: Mapping[str, float] = field(default_factory=dict)
     template_values: Mapping[str, float] = field(default_factory=dict)
     example_values: Mapping[str, float] = field(default_factory=dict)
@@ -295,10 +304,11 @@ class CopLaw:
     def n_const(self) -> int:
         return len(self.stance_constant_names())
 
-    @property
-    def frees_vx_when_asymmetric(self) -> bool:
-        """An asymmetric gait's vx periodicity is independent (SPEC sec. 3): one more free quantity."""
-        return not self.conserves_energy
+    def vx_independent(self, symmetric: bool) -> bool:
+        """Whether a gait's vx periodicity is independent of (x - p, y) (SPEC sec. 3), so that it
+        is imposed and one more quantity must be free: every moving COP in an asymmetric gait,
+        and a symmetric gait of a law that is not ``reversible``."""
+        return not self.conserves_energy and (not symmetric or not self.reversible)
 
     def return_map_coordinates(self) -> tuple[str, ...]:
         """ApexState fields of the apex return map (stability): (dx, y) at one energy for a law

@@ -212,10 +212,11 @@ class GaitProblem:
                                c.apex.leg if c.apex is not None else c.config.legs[0])
         self.gait_free = c.gait_quantity in c.free
         self.notes: list[str] = []
-        if c.config.cop_law.frees_vx_when_asymmetric and not c.config.symmetric and not self.free \
-                and not self.gait_free:
+        if c.config.cop_law.vx_independent(c.config.symmetric) and not self.free and not self.gait_free:
             self.gait_free = True
-            self.notes.append(f"asymmetric gait with a moving COP: vx periodicity is independent, so "
+            kind = "asymmetric gait with a moving COP" if not c.config.symmetric else \
+                f"symmetric gait of the {c.config.cop} law (not reversible)"
+            self.notes.append(f"{kind}: vx periodicity is independent, so "
                               f"{c.gait_quantity} was freed (kept closest to {c.gait_value:g})")
 
     # ------------------------------------------------------------------

@@ -463,7 +463,7 @@ class GaitNLP:
         dx0 = 0 - cop0
         dx_end = hz.xd_end[0] - cop_end
         per = [dx_end - dx0, hz.xd_end[1] - hz.y0]
-        if law.frees_vx_when_asymmetric and not cfg.symmetric:
+        if law.vx_independent(cfg.symmetric):
             per.append(hz.xd_end[2] - hz.vx0)
         if law.is_differential:
             per.append(hz.xd_end[4:4 + law.n_states] - hz.law0)
