@@ -593,3 +593,151 @@ VBLA = TouchdownLaw(
 
 for _law in (ANGLE, VBLA):
     register_touchdown_law(_law)
+
+
+# ---------------------------------------------------------------------------------------------
+# measured: the COP follows a smooth monotone profile of the leg angle, given as data
+# ---------------------------------------------------------------------------------------------
+# CASE form (SPEC section 9 extended): params.cop_profile = {"phi": [rad...], "progress": [l0...]}
+# or {"span": rad, "slope": l0/rad, "weights": [MEASURED_STEPS x l0]} (the fit's constants
+# themselves), one profile for both legs or {leg: profile}.  phi = theta + theta_td is the leg angle swept
+# since touchdown (>= 0, increasing), progress = p - p(TD) the COP's travel (non-dimensional, per
+# leg length).  The model's curve S is the least-squares fit of these samples in a smooth,
+# monotone basis (a slope and MEASURED_STEPS tanh steps with non-negative weights: monotone and
+# S(0) = 0 by construction); knots given by a user are first joined by a monotone cubic (PCHIP).
+# The samples are kept as given (Params.to_dict); the fit's constants are NLP parameters, so one
+# built NLP serves every profile.  A symmetric gait imposes (x - p, y) only (the law is taken as
+# reversible, like omega2): a profile whose COP does net work over a symmetric step has no
+# symmetric periodic gait, and its re-simulation then fails the periodicity check.
+
+#: Number of smooth steps of the measured profile (its stance constants: span, slope, weights).
+MEASURED_STEPS = 8
+#: Largest deviation of the monotone fit from the samples, as a share of their progress range.
+MEASURED_MAX_DEVIATION = 0.1
+
+
+def measured_basis(phi, span, steps: int = MEASURED_STEPS) -> list:
+    """Basis of the measured profile at leg-angle sweep ``phi`` (numbers or symbols): ``phi``
+    itself, then ``steps`` smooth steps s_m(phi) - s_m(0) with s_m(u) = (1 + tanh((u - c_m)/h))/2,
+    c_m = (m - 1/2) span/steps, h = span/steps (each increasing, zero at phi = 0)."""
+    symbolic = any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in (phi, span))
+    tanh = ca.tanh if symbolic else np.tanh
+    d = span / steps
+    out = [phi]
+    for m in range(steps):
+        c = (m + 0.5) * d
+        out.append(0.5 * (tanh((phi - c) / d) - tanh(-c / d)))
+    return out
+
+
+def measured_progress(phi, const: Mapping[str, Any]):
+    """COP progress S(phi) of the measured law from its stance constants (numbers or symbols)."""
+    k = [const[f"cop_profile[{m}]"] for m in range(MEASURED_STEPS + 2)]
+    b = measured_basis(phi, k[0])
+    return sum(w * f for w, f in zip(k[1:], b))
+
+
+def measured_constants(phi, progress, where: str = "cop_profile") -> tuple[float, ...]:
+    """Constants ``(span, slope, w_1..w_M)`` of the smooth monotone profile through samples of
+    COP progress against the leg-angle sweep (non-negative least squares; ValueError naming
+    ``where`` when the samples are not a forward profile the basis can follow)."""
+    from scipy.interpolate import PchipInterpolator
+    from scipy.optimize import nnls
+
+    try:
+        phi = np.asarray(phi, dtype=float).ravel()
+        s = np.asarray(progress, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: phi and progress must be lists of numbers") from None
+    if phi.size != s.size or phi.size < 2:
+        raise ValueError(f"{where}: phi and progress need the same length >= 2, got {phi.size} "
+                         f"and {s.size}")
+    if not (np.all(np.isfinite(phi)) and np.all(np.isfinite(s))):
+        raise ValueError(f"{where}: phi and progress must be finite numbers")
+    if phi[0] < 0 or np.any(np.diff(phi) <= 0):
+        raise ValueError(f"{where}.phi must start at >= 0 rad and increase strictly, got {phi.tolist()}")
+    span = float(phi[-1])
+    if span < 1e-3:
+        raise ValueError(f"{where}.phi spans {span!r} rad: too small a leg-angle sweep")
+    if phi.size < 4 * MEASURED_STEPS:  # knots: join them by a monotone cubic first
+        xs = np.linspace(phi[0], span, 8 * MEASURED_STEPS)
+        ys = PchipInterpolator(phi, s)(xs)
+        if phi[0] > 0:
+            xs, ys = np.concatenate([[0.0], xs]), np.concatenate([[0.0], ys])
+    else:
+        xs, ys = phi, s
+    A = np.column_stack(measured_basis(xs, span))
+    ridge = 1e-4 * np.eye(A.shape[1])
+    w, _ = nnls(np.vstack([A, ridge]), np.concatenate([ys, np.zeros(A.shape[1])]))
+    dev = np.abs(np.column_stack(measured_basis(phi, span)) @ w - s)
+    rng = max(float(np.ptp(s)), 1e-3)
+    if dev.max() > MEASURED_MAX_DEVIATION * rng:
+        k = int(np.argmax(dev))
+        raise ValueError(f"{where}: not a forward COP profile (p - p(TD) must start at 0 and not "
+                         f"decrease): its monotone fit misses the sample at phi = {phi[k]:.4g} by "
+                         f"{dev[k]:.3g} l0 (> {MEASURED_MAX_DEVIATION:.0%} of the range {rng:.3g})")
+    return (span,) + tuple(float(v) for v in w)
+
+
+def _parse_cop_profile(raw: Any, where: str) -> tuple[float, ...]:
+    if isinstance(raw, Mapping) and set(raw) == {"phi", "progress"}:
+        return measured_constants(raw["phi"], raw["progress"], where)
+    if isinstance(raw, Mapping) and set(raw) == {"span", "slope", "weights"}:
+        try:
+            span, slope = float(raw["span"]), float(raw["slope"])
+            w = [float(v) for v in raw["weights"]]
+        except (TypeError, ValueError):
+            raise ValueError(f"{where}: span, slope and weights must be numbers") from None
+        if len(w) != MEASURED_STEPS:
+            raise ValueError(f"{where}.weights needs {MEASURED_STEPS} values, got {len(w)}")
+        if not (math.isfinite(span) and span > 0):
+            raise ValueError(f"{where}.span = {raw['span']!r} must be a positive number (rad)")
+        if not all(math.isfinite(v) and v >= 0 for v in [slope] + w):
+            raise ValueError(f"{where}: slope and weights must be finite and >= 0 (a monotone "
+                             f"profile), got slope {slope!r}, weights {w!r}")
+        return (span, slope) + tuple(w)
+    raise ValueError(f"{where} must be samples {{'phi': [rad...], 'progress': [l0...]}} or "
+                     f"coefficients {{'span': rad, 'slope': l0/rad, 'weights': [{MEASURED_STEPS} x l0]}}, "
+                     f"got {raw!r}")
+
+
+def cop_profile_from_samples(phi, progress, bins: int = 24) -> dict[str, list[float]]:
+    """A ``cop_profile`` (CASE form) from samples of one or several stances: COP progress
+    p - p(TD) (l0) against the leg-angle sweep theta + theta_td (rad), e.g. from a subject's
+    ingested COP and COM.  Samples are binned on phi; each bin gives its median."""
+
+    phi = np.asarray(phi, dtype=float).ravel()
+    s = np.asarray(progress, dtype=float).ravel()
+    ok = np.isfinite(phi) & np.isfinite(s) & (phi >= 0)
+    phi, s = phi[ok], s[ok]
+    if phi.size < 4:
+        raise ValueError(f"COP samples: need at least 4 finite samples with phi >= 0, got {phi.size}")
+    edges = np.linspace(0.0, float(phi.max()), bins + 1)
+    out_phi, out_s = [0.0], [0.0]
+    for a, b in zip(edges[:-1], edges[1:]):
+        m = (phi > a) & (phi <= b)
+        if m.any():
+            out_phi.append(float(np.median(phi[m])))
+            out_s.append(float(np.median(s[m])))
+    return {"phi": out_phi, "progress": out_s}
+
+
+COP_PROFILE = LawData(
+    "cop_profile", MEASURED_STEPS + 2,
+    "a COP profile: COP travel p - p(TD) against the leg angle swept since touchdown, "
+    "theta + theta_td, as samples {'phi': [rad], 'progress': [l0]} or coefficients {'span': rad, "
+    "'slope': l0/rad, 'weights': [l0]} of the smooth monotone basis",
+    _parse_cop_profile,
+    # a heel-to-toe roll, fastest at mid-stance (weights symmetric about the middle of a sweep of
+    # twice the touchdown angle: a reversible profile, whose periodic gaits exist)
+    example=lambda lp: {"span": 2 * lp["td_angle"], "slope": 0.03,
+                        "weights": [0.0, 0.005, 0.015, 0.03, 0.03, 0.015, 0.005, 0.0]})
+
+MEASURED = CopLaw(
+    name="measured",
+    description="measured profile: p - p(TD) = S(theta + theta_td), S smooth and monotone (data)",
+    kind=LawKind.ALGEBRAIC, data=COP_PROFILE,
+    residual=lambda s: s.progress - measured_progress(s.theta + s.const["theta_td"], s.const),
+    progress=lambda theta, c: measured_progress(theta + c["theta_td"], c))
+
+register_cop_law(MEASURED)
