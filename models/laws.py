@@ -36,7 +36,8 @@ from typing import Any, Callable, Mapping, Sequence
 import casadi as ca
 import numpy as np
 
-from .paramspec import INF, PARAM_SPECS, SPRING_PARAMS, ParamSpec, register_param
+from .paramspec import (INF, PARAM_SPECS, SPRING_PARAMS, SPRING_TEMPLATE, SPRING_WALKING_BOX,
+                        ParamSpec, register_param)
 
 #: Stance constants every law has: COP at touchdown, touchdown angle of this stance, leg spring.
 STANCE_COMMON: tuple[str, ...] = ("p_td", "theta_td") + tuple(s.name for s in SPRING_PARAMS)
@@ -225,6 +226,10 @@ class CopLaw:
         Values of a walking gait with a visibly moving COP (examples, conformance tests).
     walking_box : dict name -> (lo, hi)
         Region of a fit's quasi-random starts where walking gaits exist on a fit's mesh.
+    fit_free : tuple of str or None
+        The parameters a cohort fit of this law frees (None: all of ``params``).
+    fit_start : dict
+        Start values of a cohort fit's free and fixed law parameters (a subject's own override).
     plausible : dict name -> (lo, hi)
         Parameter ranges whose COP moves forward and stays within :data:`FOOT_LENGTH` (the law's
         parameter form of :attr:`plausibility`; ``None`` for a bound meaning the foot length).
@@ -253,6 +258,8 @@ class CopLaw:
     template_values: Mapping[str, float] = field(default_factory=dict)
     example_values: Mapping[str, float] = field(default_factory=dict)
     walking_box: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    fit_free: tuple[str, ...] | None = None
+    fit_start: Mapping[str, float] = field(default_factory=dict)
     plausible: Mapping[str, tuple[float | None, float | None]] = field(default_factory=dict)
     plausibility: tuple[Plausibility, ...] = COP_PLAUSIBILITY
 
@@ -274,7 +281,7 @@ class CopLaw:
             raise ValueError(f"COP law {self.name!r}: states {bad} are not among {STATE_NAMES} (the "
                              "apex state's law fields)")
         for group in (self.easy_values, self.template_values, self.example_values,
-                      self.walking_box, self.plausible):
+                      self.walking_box, self.plausible, self.fit_start, self.fit_free or ()):
             extra = set(group) - set(names)
             if extra:
                 raise ValueError(f"COP law {self.name!r}: values for {sorted(extra)}, not its params {names}")
@@ -282,6 +289,10 @@ class CopLaw:
     @property
     def param_names(self) -> tuple[str, ...]:
         return tuple(p.name for p in self.params)
+
+    @property
+    def fit_free_names(self) -> tuple[str, ...]:
+        return self.param_names if self.fit_free is None else tuple(self.fit_free)
 
     @property
     def is_algebraic(self) -> bool:
@@ -342,7 +353,8 @@ class TouchdownLaw:
         Touchdown angle assumed by an initial guess (scan of start apexes).
     lowest_apex : callable(angle) -> float
         Lowest apex height of that scan.
-    template_values, example_values, walking_box, plausible : as in :class:`CopLaw`.
+    template_values, example_values, walking_box, fit_free, fit_start, plausible : as in
+        :class:`CopLaw`.
     """
 
     name: str
@@ -359,11 +371,17 @@ class TouchdownLaw:
     template_values: Mapping[str, float] = field(default_factory=dict)
     example_values: Mapping[str, float] = field(default_factory=dict)
     walking_box: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+    fit_free: tuple[str, ...] | None = None
+    fit_start: Mapping[str, float] = field(default_factory=dict)
     plausible: Mapping[str, tuple[float | None, float | None]] = field(default_factory=dict)
 
     @property
     def param_names(self) -> tuple[str, ...]:
         return tuple(p.name for p in self.params)
+
+    @property
+    def fit_free_names(self) -> tuple[str, ...]:
+        return self.param_names if self.fit_free is None else tuple(self.fit_free)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -428,6 +446,50 @@ def touchdown_law(name: str) -> TouchdownLaw:
     except (KeyError, TypeError):
         raise ValueError(f"model.touchdown = {name!r} is not a touchdown law; choose one of "
                          f"{list(TOUCHDOWN_LAWS)}") from None
+
+
+def _laws_of(config) -> list:
+    if config is None:
+        return list(TOUCHDOWN_LAWS.values()) + list(COP_LAWS.values())
+    return [TOUCHDOWN_LAWS[config.touchdown], COP_LAWS[config.cop]]
+
+
+def template_values(config=None) -> dict[str, float]:
+    """Values of a fit's template gait: the spring's and those of ``config``'s laws (of every
+    registered law when ``config`` is None)."""
+    out = dict(SPRING_TEMPLATE)
+    for law in _laws_of(config):
+        out.update(law.template_values)
+    return out
+
+
+def walking_box(config=None) -> dict[str, tuple[float, float]]:
+    """Region of a fit's quasi-random starts: the spring's and that of ``config``'s laws (every
+    registered law when ``config`` is None); parameters without an entry use their fit bounds."""
+    out = dict(SPRING_WALKING_BOX)
+    for law in _laws_of(config):
+        out.update(law.walking_box)
+    return out
+
+
+#: COP law of a fit when neither the subject nor the options name one: omega2, the thesis' law
+#: for hemiparetic gait (ch. 4); the touchdown law is the first registered (a fixed angle).
+FIT_DEFAULT_COP = "omega2"
+
+
+def fit_default_model() -> dict[str, str]:
+    """The ``model`` laws of a fit when nothing names them (see :data:`FIT_DEFAULT_COP`)."""
+    return {"cop": FIT_DEFAULT_COP, "touchdown": next(iter(TOUCHDOWN_LAWS))}
+
+
+def cop_law_names() -> tuple[str, ...]:
+    """Names of the registered COP laws (for messages and command-line help)."""
+    return tuple(COP_LAWS)
+
+
+def touchdown_law_names() -> tuple[str, ...]:
+    """Names of the registered touchdown laws."""
+    return tuple(TOUCHDOWN_LAWS)
 
 
 def stance_constants(law: CopLaw, p_td, theta_td, leg_params: Mapping[str, Any],
@@ -525,6 +587,8 @@ TAN = CopLaw(
                                      interior=False),),
     easy_values={"n_gamma": 4.0}, template_values={"d": 0.1, "n_gamma": 4.0},
     example_values={"d": 0.1, "n_gamma": 4.0},
+    # n_gamma is weakly determined by spatio-temporal targets: a cohort fit keeps it at 3
+    fit_free=("d",), fit_start={"d": 0.15, "n_gamma": 3.0},
     plausible={"d": (0.0, None)})
 
 OMEGA1 = CopLaw(
@@ -535,6 +599,7 @@ OMEGA1 = CopLaw(
     state_rhs=lambda s, ax: [s.states["cop_speed"], ax],  # COP acceleration equals COM acceleration
     touchdown_states=lambda lp: (0.0, lp["u_td"]),
     easy_values={"u_td": 0.0}, template_values={"u_td": 0.0}, example_values={"u_td": 0.05},
+    fit_start={"u_td": 0.0},
     walking_box={"u_td": (-0.3, 0.3)}, plausible={"u_td": (0.0, None)})
 
 OMEGA2 = CopLaw(
@@ -547,6 +612,7 @@ OMEGA2 = CopLaw(
     path_constraints=(PathConstraint("omega2 DAE regular (1 + mu y/l^2 > 0)", _omega2_regular,
                                      0.05, INF),),
     easy_values={"mu": 0.0}, template_values={"mu": 0.0}, example_values={"mu": 0.15},
+    fit_start={"mu": 0.0},
     walking_box={"mu": (-0.6, 0.6)}, plausible={"mu": (0.0, None)})
 
 for _law in (FIXED, TAN, OMEGA1, OMEGA2):
@@ -589,7 +655,7 @@ VBLA = TouchdownLaw(
     event=lambda y, vx, vy, q, normalised: y - ca.cos(vbla_angle(vx, vy, q, normalised)),
     # the scan of start apexes assumes the (unused) td_angle parameter's angle
     guess_angle=lambda lp: lp["td_angle"], lowest_apex=lambda th: 0.85,
-    template_values={"rho": 0.3}, example_values={"rho": 0.3})
+    template_values={"rho": 0.3}, example_values={"rho": 0.3}, fit_start={"rho": 0.3})
 
 for _law in (ANGLE, VBLA):
     register_touchdown_law(_law)

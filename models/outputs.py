@@ -151,12 +151,18 @@ class OutputSpec:
         NLP_SAMPLED: how far the NLP value may lie from the re-simulated one (unit of the output).
     target : bool
         Whether a subject may give it as a fit target.
+    fitted : bool
+        Whether a fit's objective uses the target when a subject gives it (the NLP must express
+        it).  peak_fy, com_excursion, theta_lo and energy are expressible but reported, not
+        fitted, until their weights are settled (issue 12).
     sign : {"positive", "nonnegative", "percent", "any"}
         Admissible target values ("percent": in (0, 100]).
     si_only : bool
         Reported in SI only (cadence).
-    thesis_target : bool
-        One of the thesis' six spatio-temporal targets of the stroke fits (sec. 4.3.1).
+    thesis_target : int
+        Column (1, 2, 3) of the output among the thesis' six spatio-temporal targets of the stroke
+        fits (sec. 4.3.1, Tables 4.3-4.6: step length, single support, double support per leg);
+        0 for the others.
     """
 
     name: str
@@ -169,9 +175,10 @@ class OutputSpec:
     nlp: str | None = NLP_EXACT
     nlp_tolerance: float = 0.0
     target: bool = True
+    fitted: bool = True
     sign: str = "positive"
     si_only: bool = False
-    thesis_target: bool = False
+    thesis_target: int = 0
 
     @property
     def per_leg(self) -> bool:
@@ -283,13 +290,13 @@ for _spec in (
     OutputSpec("stance_time", "t_LO,i - t_TD,i of each leg's stance", Keying.LEG, "time",
                lambda e: {e.j: e.t_lo_j - e.t_td_j, e.i: e.t_lo_i + e.T - e.t_td_i}),
     OutputSpec("single_support", "time the leg is the only leg on the ground", Keying.LEG, "time",
-               lambda e: e.single_support, thesis_target=True),
+               lambda e: e.single_support, thesis_target=2),
     OutputSpec("double_support", "t_LO,i - t_TD,j, keyed by the leading leg j", Keying.LEADING_LEG,
-               "time", lambda e: e.double_support, thesis_target=True),
+               "time", lambda e: e.double_support, thesis_target=3),
     OutputSpec("step_time", "t_TD,j - t_TD,i, keyed by the leading leg j", Keying.LEADING_LEG, "time",
                lambda e: e.step_time),
     OutputSpec("step_length", "p_j(TD) - p_i(TD) (heel to heel), keyed by the leading leg j",
-               Keying.LEADING_LEG, "length", lambda e: e.step_length, thesis_target=True),
+               Keying.LEADING_LEG, "length", lambda e: e.step_length, thesis_target=1),
     OutputSpec("step_frequency", "1 / step_time, keyed by the leading leg", Keying.LEADING_LEG,
                "frequency", lambda e: {k: 1 / v for k, v in e.step_time.items()}),
     OutputSpec("single_support_pct", "single support as a share of the stride time", Keying.LEG,
@@ -301,11 +308,11 @@ for _spec in (
                lambda e: {e.j: e.p_lo_j - e.p_td_j, e.i: e.p_lo_i - e.p_td_i0}, sign="any"),
     OutputSpec("peak_fy", "largest vertical GRF of each leg over its stance", Keying.LEG, "force",
                from_trajectory=_peak_fy_numeric, from_nodes=_peak_fy_nodes, nlp=NLP_SAMPLED,
-               nlp_tolerance=0.02),
+               nlp_tolerance=1e-3, fitted=False),
     OutputSpec("theta_td", "touchdown angle of each leg", Keying.LEG, "angle",
                lambda e: {e.j: e.theta_td_j, e.i: e.theta_td_i}),
     OutputSpec("theta_lo", "leg angle of each leg at lift-off", Keying.LEG, "angle",
-               lambda e: {e.i: e.theta_lo_i, e.j: e.theta_lo_j}, sign="any"),
+               lambda e: {e.i: e.theta_lo_i, e.j: e.theta_lo_j}, sign="any", fitted=False),
     OutputSpec("stride_time", "time of two steps", Keying.GAIT, "time", lambda e: e.T),
     OutputSpec("stride_length", "distance of two steps (sum of the step lengths)", Keying.GAIT,
                "length", lambda e: e.stride_length),
@@ -315,9 +322,9 @@ for _spec in (
                lambda e: e.apex_speed),
     OutputSpec("com_excursion", "vertical COM excursion max y - min y over the stride", Keying.GAIT,
                "length", from_trajectory=_excursion_numeric, from_nodes=_excursion_nodes,
-               nlp=NLP_SAMPLED, nlp_tolerance=2e-3, sign="nonnegative"),
+               nlp=NLP_SAMPLED, nlp_tolerance=2e-3, sign="nonnegative", fitted=False),
     OutputSpec("energy", "energy E (eq. 3.1) at the first apex", Keying.GAIT, "energy",
-               lambda e: e.energy, sign="any"),
+               lambda e: e.energy, sign="any", fitted=False),
     OutputSpec("cadence", "steps per minute = 60 / step_time (s), keyed by the leading leg; SI only",
                Keying.LEADING_LEG, "cadence", lambda e: {k: 1 / v for k, v in e.step_time.items()},
                si_only=True),
@@ -333,6 +340,16 @@ def model_outputs() -> list[OutputSpec]:
 def nlp_outputs() -> list[OutputSpec]:
     """The records the NLP expresses (exactly or sampled), in order."""
     return [s for s in model_outputs() if s.nlp is not None]
+
+
+def fitted_outputs() -> list[OutputSpec]:
+    """The records a fit's objective uses when a subject gives them (NLP-expressible, fitted)."""
+    return [s for s in nlp_outputs() if s.fitted]
+
+
+def thesis_targets() -> list[OutputSpec]:
+    """The thesis' six spatio-temporal targets of the stroke fits (three per-leg outputs)."""
+    return sorted((s for s in OUTPUTS.values() if s.thesis_target), key=lambda s: s.thesis_target)
 
 
 #: Output name -> (unit kind, per leg?) of the non-dimensional outputs (derived from

@@ -96,3 +96,8 @@ SPRING_PARAMS: tuple[ParamSpec, ...] = (
     register_param(ParamSpec("k_nl", "stiffness_nl", 0.0, -INF, INF, True, True, (-1000.0, 1000.0),
                              "Duffing stiffness k~nl of F = k~(1-l) + k~nl(1-l)^3 (eq. 3.19)")),
 )
+
+#: Leg-spring values of a fit's template gait and the region of its quasi-random starts where
+#: walking gaits exist on a fit's mesh (the laws' own values are in their records).
+SPRING_TEMPLATE: dict[str, float] = {"k": 20.0}
+SPRING_WALKING_BOX: dict[str, tuple[float, float]] = {"k": (5.0, 100.0)}

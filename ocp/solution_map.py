@@ -145,16 +145,16 @@ def default_axes(case: Mapping[str, Any] | Case, n: int = 6, *, span: float = 1.
     k = case_value(c, "k" + suffix)
     lo, hi = PARAM_SPECS["k"].fit_bounds
     xs = np.geomspace(max(lo, k / span), min(hi, k * span), n)
-    if c.config.touchdown == "angle":
-        name = "td_angle" + suffix
-        th = case_value(c, name)
-        lo, hi = PARAM_SPECS["td_angle"].fit_bounds
-        ys = np.linspace(max(lo, th / span), min(hi, th * span), n)
+    # y: the touchdown law's (first) parameter: an angle scaled by span, a ratio +- 0.15
+    pname = c.config.touchdown_law.param_names[0]
+    spec = PARAM_SPECS[pname]
+    name = pname + suffix
+    v = case_value(c, name)
+    lo, hi = spec.fit_bounds
+    if spec.kind == "angle":
+        ys = np.linspace(max(lo, v / span), min(hi, v * span), n)
     else:
-        name = "rho" + suffix
-        r = case_value(c, name)
-        lo, hi = PARAM_SPECS["rho"].fit_bounds
-        ys = np.linspace(max(lo, r - 0.15), min(hi, r + 0.15), n)
+        ys = np.linspace(max(lo, v - 0.15), min(hi, v + 0.15), n)
     return ("k" + suffix, xs), (name, ys)
 
 

@@ -8,6 +8,7 @@ import sys
 from slipfit.fits.cohort.run import run_cohort, stop_on_sigterm
 from slipfit.fits.cohort.summary import format_number
 from slipfit.fits.cohort.variants import VARIANTS
+from slipfit.models.laws import FIT_DEFAULT_COP
 
 from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK
 
@@ -48,7 +49,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                     "DIR/fits/, DIR/results.csv, DIR/summary.md. A rerun skips finished fits. "
                     "Exit 0: all solved, 1: some not solved, 2: invalid input, 130: interrupted.")
     p.add_argument("source", metavar="NAME_OR_FILE", help="'stroke' or a subjects CSV file")
-    p.add_argument("--models", default="omega2", help=f"comma-separated variants ({', '.join(VARIANTS)}); default omega2")
+    p.add_argument("--models", default=FIT_DEFAULT_COP,
+                   help=f"comma-separated variants ({', '.join(VARIANTS)}); default {FIT_DEFAULT_COP}")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: CPU count; 1: in-process)")
     p.add_argument("--scheduler", default=None, metavar="ADDR", help="dask.distributed scheduler address (needs the dask extra)")

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from slipfit.models.jsonio import write_json
+from slipfit.models.laws import FIT_DEFAULT_COP, cop_law_names
 
 
 def run(args: argparse.Namespace) -> int:
@@ -53,7 +54,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                     "here override the file's model/free.")
     p.add_argument("subject", metavar="SUBJECT.json")
     p.add_argument("--out", metavar="FIT.json", help="write the fit RESULT as JSON")
-    p.add_argument("--model", help="COP law (fixed, tan, omega1, omega2)")
+    p.add_argument("--model", help=f"COP law ({', '.join(cop_law_names())}; default "
+                                   f"{FIT_DEFAULT_COP})")
     p.add_argument("--free", help="comma-separated free quantities, e.g. k.MP,k.LP,apex_speed")
     p.add_argument("--starts", type=int, default=None, help="multistart size (default 8)")
     p.add_argument("--seed", type=int, default=None, help="multistart seed (default 0)")

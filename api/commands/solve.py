@@ -6,6 +6,8 @@ import sys
 
 from slipfit.models.jsonio import write_json
 
+from slipfit.ocp.cases import ALL_CASES as builtin_cases
+
 from .common import EXIT_FAILED, EXIT_INVALID, EXIT_OK, InvalidInput, load_json, summarise
 
 
@@ -44,8 +46,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                     "not_converged | failed_verification | invalid_input.")
     p.add_argument("case", metavar="CASE.json",
                    help="CASE file, or builtin:NAME for a built-in case of slipfit.ocp.cases "
-                        "(geyer_2006, tan_4, tan_3, tan_2.1, omega1, omega2, vbla, asymmetric_fixed, "
-                        "asymmetric_omega2, stiff)")
+                        f"({', '.join(builtin_cases)})")
     p.add_argument("--out", metavar="RESULT.json", help="write the RESULT as JSON")
     p.add_argument("--intervals", type=int, default=None,
                    help="shooting intervals per phase (default: chosen from the leg stiffness)")

@@ -32,6 +32,8 @@ from dataclasses import dataclass, field
 from multiprocessing import get_context
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
+from slipfit.models.status import Status
+
 from ..fitting.options import timeout_ipopt
 from ..subjects.subject import Subject
 
@@ -211,20 +213,20 @@ def run_one(task: FitTask) -> dict[str, Any]:
     try:
         res, kind = call_with_timeout(lambda: fit(subject, **options), task.timeout_s)
         doc = res.to_dict()
-        if task.timeout_s is not None and doc["status"] != "solved" and WALL_TIME_STATUS in str(doc["message"]):
+        if task.timeout_s is not None and doc["status"] != Status.SOLVED and WALL_TIME_STATUS in str(doc["message"]):
             doc["message"] = (f"timeout: IPOPT stopped at its {task.timeout_s:g} s wall-time limit "
                               f"(max_wall_time); the fit's own result: {doc['status']}: {doc['message']}")
-            doc["status"] = "timeout"
+            doc["status"] = str(Status.TIMEOUT)
     except FitTimeout as exc:  # raised by the mechanism call_with_timeout chose, naming it
         wall = time.perf_counter() - t0
         kind = str(exc.args[0]) if exc.args else "none"
         doc = _empty_doc(wall)
-        doc["status"] = "timeout"
+        doc["status"] = str(Status.TIMEOUT)
         # the wall time goes to batch.wall_s: the message stays the same from run to run
         doc["message"] = f"timeout: the fit ran over its {task.timeout_s:g} s budget and was stopped"
     except Exception as exc:  # a fit that throws is a failed fit, not a failed batch
         doc = _empty_doc(time.perf_counter() - t0)
-        doc["status"] = "failed"
+        doc["status"] = str(Status.FAILED)
         doc["message"] = f"exception {type(exc).__name__}: {exc}"
         doc["traceback"] = traceback.format_exc()
     doc["subject_id"] = subject.id
@@ -239,7 +241,7 @@ def run_one(task: FitTask) -> dict[str, Any]:
 def error_doc(task: FitTask, reason: str) -> dict[str, Any]:
     """The document of a task whose worker was lost (status ``error``: refit by a rerun)."""
     doc = _empty_doc(0.0)
-    doc.update(status="error", message=reason, subject_id=task.subject_id,
+    doc.update(status=str(Status.ERROR), message=reason, subject_id=task.subject_id,
                subject=copy.deepcopy(task.subject), model_variant=task.model_variant,
                fit_options=copy.deepcopy(task.options),
                batch={"wall_s": None, "timeout_s": task.timeout_s, "timeout_kind": "none"})

@@ -25,6 +25,8 @@ from typing import Any, Iterator, Mapping, Sequence
 
 import pandas as pd
 
+from slipfit.models.laws import FIT_DEFAULT_COP
+
 from ..subjects.subject import Subject
 from .batch import FitTask, run_tasks
 from .store import CohortStore, fit_row, now_iso
@@ -207,7 +209,7 @@ def _config(store: CohortStore, source: Mapping[str, Any], models: Sequence[str]
 
 
 def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: str | Path,
-               models: str | Sequence[str] = ("omega2",), *, workers: int = 1, scheduler: Any = None,
+               models: str | Sequence[str] = (FIT_DEFAULT_COP,), *, workers: int = 1, scheduler: Any = None,
                starts: int = 8, seed: int = 0, timeout_s: float | None = None,
                subject_ids: Sequence[str] | str | None = None, progress: bool = True,
                identifiability: bool = False, solve_options: Mapping[str, Any] | None = None,

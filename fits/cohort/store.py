@@ -42,16 +42,19 @@ from typing import Any, Iterable, Mapping, Sequence
 import pandas as pd
 
 from slipfit.models.case import ApexState
-from slipfit.models.params import ModelConfig, Params
+from slipfit.models.params import PARAM_SPECS, ModelConfig, Params
+from slipfit.models.status import FINAL_FIT_STATUSES, FIT_STATUSES
+from slipfit.models.units import SI_UNITS
 from slipfit.models.simulate import Gait, simulate
 
-#: Statuses a stored fit can have; FINAL ones are skipped by a rerun, the others are refit.
-STATUSES = ("solved", "failed", "timeout", "error")
-FINAL_STATUSES = ("solved", "failed")
+#: Statuses a stored fit can have (:class:`slipfit.models.status.Status`); FINAL ones are skipped
+#: by a rerun, the others are refit.
+STATUSES = tuple(str(s) for s in FIT_STATUSES)
+FINAL_STATUSES = tuple(str(s) for s in FINAL_FIT_STATUSES)
 
-#: SI unit of each fitted parameter's ``param_si.*`` column.
-PARAM_SI_UNITS = {"k": "N/m", "k_nl": "N/m^3", "td_angle": "rad", "d": "m", "n_gamma": "1",
-                  "mu": "m/rad", "u_td": "m/s", "rho": "1", "apex_speed": "m/s"}
+#: SI unit of each fitted parameter's ``param_si.*`` column (from its ParamSpec's unit kind).
+PARAM_SI_UNITS = {**{name: spec.si_unit for name, spec in PARAM_SPECS.items()},
+                  "apex_speed": SI_UNITS["speed"]}
 
 FRONT_COLUMNS = ("subject_id", "model", "status", "reason", "wall_s", "fit_objective", "n_starts",
                  "n_solved", "speed_model_mps", "speed_table_mps", "apex_speed_table_mps",

@@ -16,14 +16,11 @@ import numpy as np
 import pandas as pd
 
 from ..fitting.metrics import GOOD_ERROR_PCT, SPATIOTEMPORAL_OUTPUTS, median_and_share
-from ..subjects.datasets import (DATA_PACKAGE, stroke_subject_id, stroke_table, thesis_error_tables,
-                                 thesis_errors)
+from ..subjects.datasets import (DATA_PACKAGE, LAWS, THESIS_HEADLINE_LAW, THESIS_TABLES,
+                                 stroke_subject_id, stroke_table, thesis_error_tables, thesis_errors)
 from .store import CohortStore, now_iso, write_json_atomic, write_text_atomic
 from .variants import VARIANTS
 
-#: Thesis tables of each COP law (sec. 4.3.1).
-THESIS_TABLES = {"omega1": {"cum": "Table 4.3", "sim": "Table 4.5"},
-                 "omega2": {"cum": "Table 4.4", "sim": "Table 4.6"}}
 #: The thesis' own acceptance band of a symmetry ratio r_model / r_data (line 3483-3484).
 SYMMETRY_BAND = (0.7, 1.5)
 
@@ -42,7 +39,7 @@ def thesis_symmetry_table() -> pd.DataFrame:
     speeds = stroke_table()[["subject", "apex_speed_mps"]]
     subject = []
     for _, r in df.iterrows():
-        if pd.isna(r.omega2_sim_sl) and pd.isna(r.omega1_sim_sl):
+        if all(pd.isna(r[f"{law}_sim_sl"]) for law in LAWS):
             subject.append(pd.NA)
             continue
         hit = speeds[(speeds.apex_speed_mps - r.speed_mps).abs() < 5e-3]
@@ -132,7 +129,7 @@ def _nan_none(v: Any) -> float | None:
 
 
 def _variant_summary(variant: str, docs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    law = variant if variant in THESIS_TABLES else "omega2"
+    law = variant if variant in THESIS_TABLES else THESIS_HEADLINE_LAW
     thesis = _thesis_rows(law)
     per_subject = []
     ours: dict[str, Any] = {}

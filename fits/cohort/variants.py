@@ -1,6 +1,7 @@
 """Model variants of a cohort batch and the fit options they give one subject.
 
-:data:`VARIANTS`: the fit options of each model variant (fixed, tan, omega1, omega2, vbla);
+:data:`VARIANTS`: the fit options of each model variant (one per registered law, from the law
+records);
 :func:`subject_options` turns a variant into one subject's :func:`slipfit.fits.fitting.fit.fit`
 options, with the subject's multistart seed :func:`subject_seed`.
 """
@@ -10,28 +11,40 @@ import copy
 import zlib
 from typing import Any, Mapping, Sequence
 
+from slipfit.models.laws import COP_LAWS, TOUCHDOWN_LAWS
+from slipfit.models.paramspec import SPRING_TEMPLATE
+
+from ..fitting.metrics import SPATIOTEMPORAL_OUTPUTS
 from ..subjects.subject import Subject
 
 #: The thesis' six spatio-temporal targets (sec. 4.3.1): step length, single and double support.
-SPATIOTEMPORAL_TARGETS = ["step_length", "single_support", "double_support"]
+SPATIOTEMPORAL_TARGETS = list(SPATIOTEMPORAL_OUTPUTS)
 
-#: Fit options of every model variant.  Parameter names without a leg (``"k"``) are freed per leg
-#: for an asymmetric subject (``k.MP``, ``k.LP``) and once for a symmetric one; ``params`` are
-#: start values (non-dimensional) that a subject's own ``params`` override (e.g. the measured
-#: touchdown angles of the stroke cohort).
-VARIANTS: dict[str, dict[str, Any]] = {
-    "fixed": dict(model={"cop": "fixed", "touchdown": "angle"}, params={"k": 20.0},
-                  free=["k", "td_angle", "apex_speed"], targets=SPATIOTEMPORAL_TARGETS),
-    "tan": dict(model={"cop": "tan", "touchdown": "angle"},
-                params={"k": 20.0, "d": 0.15, "n_gamma": 3.0},
-                free=["k", "d", "td_angle", "apex_speed"], targets=SPATIOTEMPORAL_TARGETS),
-    "omega1": dict(model={"cop": "omega1", "touchdown": "angle"}, params={"k": 20.0, "u_td": 0.0},
-                   free=["k", "u_td", "td_angle", "apex_speed"], targets=SPATIOTEMPORAL_TARGETS),
-    "omega2": dict(model={"cop": "omega2", "touchdown": "angle"}, params={"k": 20.0, "mu": 0.0},
-                   free=["k", "mu", "td_angle", "apex_speed"], targets=SPATIOTEMPORAL_TARGETS),
-    "vbla": dict(model={"cop": "fixed", "touchdown": "vbla"}, params={"k": 20.0, "rho": 0.3},
-                 free=["k", "rho", "apex_speed"], targets=SPATIOTEMPORAL_TARGETS),
-}
+
+def law_variants() -> dict[str, dict[str, Any]]:
+    """One variant per registered COP law (with the first touchdown law, a fixed angle), then one
+    per other touchdown law (with the first COP law that conserves energy, the fixed pivot):
+    the spring's template stiffness, the laws' ``fit_start`` values, and as free quantities k~,
+    the laws' ``fit_free`` parameters and the apex speed (all from the law records)."""
+    td0 = next(iter(TOUCHDOWN_LAWS.values()))
+    cop0 = next(law for law in COP_LAWS.values() if law.conserves_energy)
+    pairs = [(law, td0) for law in COP_LAWS.values()]
+    pairs += [(cop0, td) for td in TOUCHDOWN_LAWS.values() if td is not td0]
+    out: dict[str, dict[str, Any]] = {}
+    for cop, td in pairs:
+        name = cop.name if td is td0 else td.name
+        params = {**SPRING_TEMPLATE, **dict(cop.fit_start), **dict(td.fit_start)}
+        free = ["k", *cop.fit_free_names, *td.fit_free_names, "apex_speed"]
+        out[name] = dict(model={"cop": cop.name, "touchdown": td.name}, params=params, free=free,
+                         targets=SPATIOTEMPORAL_TARGETS)
+    return out
+
+
+#: Fit options of every model variant (:func:`law_variants` of the laws registered at import).
+#: Parameter names without a leg (``"k"``) are freed per leg for an asymmetric subject (``k.MP``,
+#: ``k.LP``) and once for a symmetric one; ``params`` are start values (non-dimensional) that a
+#: subject's own ``params`` override (e.g. the measured touchdown angles of the stroke cohort).
+VARIANTS: dict[str, dict[str, Any]] = law_variants()
 
 #: Provenance key of a subject's start apex speed (m/s): Table 4.1 for the stroke cohort.
 APEX_SPEED_KEY = "apex_speed_mps_table_4_1"

@@ -29,7 +29,7 @@ starts, seed, start_method : int, int, str
     Multistart size, seed and sequence (``sobol``/``halton``).
 start_box : "walking", "bounds" or float
     Where the quasi-random starts are drawn: ``"walking"`` (default) the thesis' fit bounds
-    intersected with :data:`~slipfit.fits.fitting.options.WALKING_BOX` (the region where walking gaits of the model exist on
+    intersected with the laws' walking box (:func:`slipfit.models.laws.walking_box`: the region where walking gaits of the model exist on
     the fit's mesh: a start at k~ = 700 on a mesh made for k~ = 20 costs IPOPT its whole time
     budget), ``"bounds"`` the full fit bounds, or a factor f around the start values (k~: x/÷ f,
     others: +- (f - 1) x start), clipped to the bounds.  The NLP's bounds are always the fit
@@ -50,21 +50,24 @@ import time
 from typing import Any, Mapping
 
 from slipfit.models.jsonio import jsonable
+from slipfit.models.laws import walking_box
 from slipfit.models.params import PARAM_SPECS, ModelConfig, Params
 from slipfit.ocp.solve import GaitProblem
+from slipfit.models.status import Status
 
 from ..subjects.subject import Subject
 
 from .identifiability import identifiability_of
 from .multistart import LOG_UNIFORM, FreeVar, distinct_optima, run_multistart
 from .objective import FitObjective
-from .options import WALKING_BOX, FitConfig, resolve_config
+from .options import FitConfig, resolve_config
 from .result import FitResult
 
 
 def _free_vars(cfg: FitConfig, config: ModelConfig, params: Params) -> list[FreeVar]:
     out = []
     legs = config.legs[:1] if config.symmetric else config.legs
+    box = walking_box(config)
     for item in cfg.free:
         if item == "apex_speed":
             lo, hi = cfg.apex_speed_bounds
@@ -78,7 +81,7 @@ def _free_vars(cfg: FitConfig, config: ModelConfig, params: Params) -> list[Free
             start = min(max(start, lo), hi)
             log = name in LOG_UNIFORM or (lo > 0 and hi / lo > 20)
             if cfg.start_box == "walking":
-                wlo, whi = WALKING_BOX.get(name, (lo, hi))
+                wlo, whi = box.get(name, (lo, hi))
                 lo, hi = max(lo, wlo), min(hi, whi)
             elif cfg.start_box != "bounds":
                 f = float(cfg.start_box)
@@ -125,15 +128,15 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
     records = run_multistart(problem, objective, free, params, n_starts=cfg.starts, seed=cfg.seed,
                              method=cfg.start_method, base=base, fallback=cfg.fallback,
                              gait_default=cfg.apex_speed)
-    solved = [r for r in records if r.status == "solved"]
+    solved = [r for r in records if r.status == Status.SOLVED]
     notes = list(objective.dropped)
     if not solved:
         msg = "every start failed: " + "; ".join(f"start {r.index}: {r.reason}" for r in records)
-        return FitResult("failed", msg, subj, cfg, None, objective, records, [], None,
+        return FitResult(Status.FAILED, msg, subj, cfg, None, objective, records, [], None,
                          time.perf_counter() - t0, notes, free)
     best = min(solved, key=lambda r: r.objective)
     optima = distinct_optima(records, free)
-    res = FitResult("solved", f"best of {len(solved)}/{len(records)} solved starts (start "
+    res = FitResult(Status.SOLVED, f"best of {len(solved)}/{len(records)} solved starts (start "
                     f"{best.index}, objective {best.objective:.4g}); {best.reason}", subj, cfg,
                     best.result, objective, records, optima, None, 0.0, notes, free)
     if cfg.identifiability:

@@ -195,10 +195,10 @@ def ift_jacobian(result, objective: FitObjective, free: list[FreeVar]) -> dict[s
     theta_idx = []
     for f in free:
         if f.name == "apex_speed":
-            theta_idx.append(nlp.block("apex:vx").start)
+            theta_idx.append(nlp.layout.apex_vx.start)
         else:
             leg = f.leg if f.leg else nlp.free[0][1]
-            theta_idx.append(nlp.block(f"param:{f.name}.{leg}").start)
+            theta_idx.append(nlp.layout.param(f.name, leg).start)
     at_bound = np.abs(lam_x) > 1e-9
     w_idx = [i for i in range(nlp.x.numel()) if i not in theta_idx and not at_bound[i]]
     A = Jg[np.ix_(active, w_idx)]

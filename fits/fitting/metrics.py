@@ -20,8 +20,10 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from slipfit.models.outputs import thesis_targets
+
 #: The thesis' six spatio-temporal errors: these outputs, both legs each (sec. 4.3.1, Tab. 4.3-4.6).
-SPATIOTEMPORAL_OUTPUTS: tuple[str, ...] = ("step_length", "single_support", "double_support")
+SPATIOTEMPORAL_OUTPUTS: tuple[str, ...] = tuple(s.name for s in thesis_targets())
 
 DEFAULT_GRID_POINTS = 101
 

@@ -30,6 +30,7 @@ import numpy as np
 from scipy.stats import qmc
 
 from slipfit.models.params import Params
+from slipfit.models.status import Status
 
 from .options import SEEDED_START_IPOPT, SolveLog
 from .startgait import first_start, next_gait_value
@@ -55,7 +56,7 @@ class StartRecord:
 
     index: int
     start: dict[str, float]
-    status: str
+    status: Status
     objective: float | None = None
     values: dict[str, float] | None = None
     reason: str = ""
@@ -68,7 +69,7 @@ class StartRecord:
     the IPOPT options it ran with (:class:`~slipfit.fits.fitting.options.SolveLog`)."""
 
     def to_dict(self) -> dict[str, Any]:
-        return {"index": self.index, "start": dict(self.start), "status": self.status,
+        return {"index": self.index, "start": dict(self.start), "status": str(self.status),
                 "objective": self.objective, "values": self.values, "reason": self.reason,
                 "wall_s": self.wall_s, "iterations": self.iterations, "fallback": self.fallback,
                 "solves": [{"solve": e["solve"], "ipopt": dict(e["ipopt"])} for e in self.solves]}
@@ -128,15 +129,15 @@ def free_values(result, free: Sequence[FreeVar]) -> dict[str, float]:
 def _seed_from(base, nlp_free: Sequence[tuple[str, str]], free: Sequence[FreeVar], values) -> Any:
     """A copy of solved ``base`` whose x has the start's parameter values (cold IPOPT start)."""
     nlp = base.nlp
+    lay = nlp.layout
     x = np.array(base.x, float).copy()
     for f, v in zip(free, values):
         if f.name == "apex_speed":
-            if nlp.has_block("apex:vx"):
-                x[nlp.block("apex:vx")] = v
+            x[lay.apex_vx] = v
             continue
         for (name, leg) in nlp_free:
             if name == f.name and (f.leg is None or leg == f.leg):
-                x[nlp.block(f"param:{name}.{leg}")] = v
+                x[lay.param(name, leg)] = v
     x = np.clip(x, nlp.lbx, nlp.ubx)
     return replace(base, x=x, lam_x=None, lam_g=None)
 
@@ -162,7 +163,7 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
     try:
         params, va = _params_with(base_params, free, values, sym)
     except ValueError as exc:
-        return StartRecord(index, start, "failed", reason=f"invalid start: {exc}",
+        return StartRecord(index, start, Status.FAILED, reason=f"invalid start: {exc}",
                            wall_s=time.perf_counter() - t0, solves=log.entries)
     gv = va if va is not None else gait_default
     reasons = []
@@ -186,7 +187,7 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
                                    f"periodic to {coarse.periodicity_residual:.1e}); refined: "
                                    f"{r.status}: {r.message}")
             else:  # a worse local optimum: recorded, not refined, so not verified
-                return StartRecord(index, start, "unverified", obj, free_values(r, free),
+                return StartRecord(index, start, Status.UNVERIFIED, obj, free_values(r, free),
                                    reason=f"converged on the fit mesh to objective {obj:.4g}, not "
                                    f"below the best {best_objective:.4g}, so not refined: {r.message}",
                                    iterations=iters, wall_s=time.perf_counter() - t0,
@@ -202,7 +203,7 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
             reasons.append(f"{'guess-scan fallback' if used_fallback else 'from the guess scan'}: "
                            f"{r.status}: {r.message}")
     if not r.solved:
-        return StartRecord(index, start, "failed", reason="; then ".join(reasons), iterations=iters,
+        return StartRecord(index, start, Status.FAILED, reason="; then ".join(reasons), iterations=iters,
                            wall_s=time.perf_counter() - t0, fallback=used_fallback,
                            solves=log.entries)
     return _solved_record(objective, free, r, index, start, t0, iters, log, used_fallback)
@@ -211,7 +212,7 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
 def _solved_record(objective, free: Sequence[FreeVar], r, index: int, start: dict[str, float],
                    t0: float, iters: int, log: SolveLog, used_fallback: bool = False) -> StartRecord:
     """The record of a solved start."""
-    return StartRecord(index, start, "solved", float(r.objective) / objective.scale,
+    return StartRecord(index, start, Status.SOLVED, float(r.objective) / objective.scale,
                        free_values(r, free), reason=r.message, iterations=iters,
                        wall_s=time.perf_counter() - t0, fallback=used_fallback, result=r,
                        solves=log.entries)
@@ -219,7 +220,7 @@ def _solved_record(objective, free: Sequence[FreeVar], r, index: int, start: dic
 
 def distinct_optima(records: Sequence[StartRecord], free: Sequence[FreeVar], rel_tol: float = 1e-3) -> list[dict[str, Any]]:
     """Solved starts grouped into distinct local optima (relative parameter distance), best first."""
-    solved = sorted([r for r in records if r.status == "solved"], key=lambda r: r.objective)
+    solved = sorted([r for r in records if r.status == Status.SOLVED], key=lambda r: r.objective)
     optima: list[dict[str, Any]] = []
     for r in solved:
         for o in optima:
@@ -263,7 +264,7 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
                               gait_default=gait_default, log=log)
             rec.reason = f"template gait + target continuation: {report}; then the given start values: {rec.reason}"
             rec.wall_s = time.perf_counter() - t0
-            if rec.status == "solved":
+            if rec.status == Status.SOLVED:
                 best, best_obj = rec.result, rec.objective
             rows = rows[1:]  # the given start values were start 0: not again
         records.append(rec)
@@ -273,7 +274,7 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
         rec = solve_start(problem, objective, free, row, base_params, base=seed_of, fallback=fallback,
                           index=i, gait_default=gait_default, best_objective=best_obj)
         records.append(rec)
-        if rec.status == "solved" and rec.objective < best_obj:
+        if rec.status == Status.SOLVED and rec.objective < best_obj:
             best, best_obj = rec.result, rec.objective
             seed_of = _exploration_base(problem, best)
     return records

@@ -27,13 +27,44 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
+from slipfit.models.outputs import fitted_outputs
+
 from ..subjects.subject import Subject
 
-#: Spatio-temporal outputs the NLP expresses symbolically (GaitSymbols.spatiotemporal()).
-SYMBOLIC_OUTPUTS = ("stance_time", "single_support", "double_support", "step_time", "step_length",
-                    "step_frequency", "single_support_pct", "double_support_pct",
-                    "cop_displacement", "theta_td", "stride_time", "stride_length", "speed",
-                    "apex_speed")
+#: Outputs a fit's objective uses when a subject gives them: the output records the NLP
+#: expresses and marks as fitted (:func:`slipfit.models.outputs.fitted_outputs`).
+SYMBOLIC_OUTPUTS = tuple(s.name for s in fitted_outputs())
+
+class FitKey(str):
+    """Typed key of one fit-objective parameter of the NLP (``GaitSymbols.parameter``) and of its
+    value in ``hook_values``: ``term`` ("targets", "target_weights", "stance", "coef", "w"),
+    ``leg`` and ``curve`` (e.g. "grf:fy").  It is the string ``fit:<term>[:<leg>[:<curve>]]``,
+    so dicts keyed by it read the same as by that string."""
+
+    term: str
+    leg: str | None
+    curve: str | None
+
+    def __new__(cls, term: str, leg: str | None = None, curve: str | None = None) -> "FitKey":
+        text = ":".join(["fit", term] + [p for p in (leg, curve) if p is not None])
+        obj = super().__new__(cls, text)
+        obj.term, obj.leg, obj.curve = term, leg, curve
+        return obj
+
+    @classmethod
+    def parse(cls, key: str) -> "FitKey":
+        """The key of its string form (ValueError for a string that is not one)."""
+        if isinstance(key, FitKey):
+            return key
+        parts = str(key).split(":", 3)
+        if len(parts) < 2 or parts[0] != "fit":
+            raise ValueError(f"{key!r} is not a fit-objective key 'fit:<term>[:<leg>[:<curve>]]'")
+        return cls(parts[1], *(parts[2:] + [None, None])[:2])
+
+
+TARGETS = FitKey("targets")
+TARGET_WEIGHTS = FitKey("target_weights")
+
 
 #: Default weights (per term family; a target name overrides its family weight).
 DEFAULT_WEIGHTS: dict[str, float] = {"spatiotemporal": 1.0, "grf": 0.5, "stance_time": 1.0,
@@ -238,8 +269,8 @@ class FitObjective:
         J = ca.SX(0)
         n = len(self.target_keys)
         if n:
-            tv = sym.parameter("fit:targets", n)
-            tw = sym.parameter("fit:target_weights", n)
+            tv = sym.parameter(TARGETS, n)
+            tw = sym.parameter(TARGET_WEIGHTS, n)
             for i, (name, leg) in enumerate(self.target_keys):
                 m = out[name][leg] if leg is not None else out[name]
                 J += tw[i] * ((m - tv[i]) / tv[i]) ** 2
@@ -251,7 +282,7 @@ class FitObjective:
             J += wpar * integral
         for leg in self.stance_legs:
             Ts = out["stance_time"][leg]
-            tpar = sym.parameter(f"fit:stance:{leg}", 2)  # (value, weight)
+            tpar = sym.parameter(FitKey("stance", leg), 2)  # (value, weight)
             J += tpar[1] * ((Ts - tpar[0]) / tpar[0]) ** 2
         return self.scale * J
 
@@ -269,8 +300,8 @@ class FitObjective:
             else:
                 model = [fx * vx + fy * vy for fx, fy, vx, vy in zip(FX, FY, VX, VY)] if f == "p" \
                     else [fy * vy for fy, vy in zip(FY, VY)]
-            cpar = sym.parameter(f"fit:coef:{leg}:{kf}", self.n_sine + 2)
-            wpar = sym.parameter(f"fit:w:{leg}:{kf}", 1)
+            cpar = sym.parameter(FitKey("coef", leg, kf), self.n_sine + 2)
+            wpar = sym.parameter(FitKey("w", leg, kf), 1)
             s = [t / Ts for t in T]
             diff = []
             for si, mi in zip(s, model):
@@ -292,14 +323,14 @@ class FitObjective:
     def hook_values(self) -> dict[str, Any]:
         hv: dict[str, Any] = {}
         if self.target_keys:
-            hv["fit:targets"] = self.target_values
-            hv["fit:target_weights"] = self.target_weights
+            hv[TARGETS] = self.target_values
+            hv[TARGET_WEIGHTS] = self.target_weights
         for key in self.curves:
             leg, kf = key
-            hv[f"fit:coef:{leg}:{kf}"] = self.curve_coef[key]
-            hv[f"fit:w:{leg}:{kf}"] = self.curve_weights[key]
+            hv[FitKey("coef", leg, kf)] = self.curve_coef[key]
+            hv[FitKey("w", leg, kf)] = self.curve_weights[key]
         for leg in self.stance_legs:
-            hv[f"fit:stance:{leg}"] = [self.stance_values[leg], self.stance_weights[leg]]
+            hv[FitKey("stance", leg)] = [self.stance_values[leg], self.stance_weights[leg]]
         return hv
 
     def value(self, model_outputs: Mapping[str, Any], gait=None) -> float:

@@ -26,13 +26,15 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from slipfit.models.case import validate_free
+from slipfit.models.laws import fit_default_model, walking_box
 from slipfit.models.params import ModelConfig
 
 from ..subjects.subject import Subject
 
-#: Start region of the quasi-random starts (``start_box="walking"``), non-dimensional.
-WALKING_BOX: dict[str, tuple[float, float]] = {"k": (5.0, 100.0), "td_angle": (0.15, 0.6),
-                                               "mu": (-0.6, 0.6), "u_td": (-0.3, 0.3)}
+#: Start region of the quasi-random starts (``start_box="walking"``), non-dimensional: the
+#: spring's and every registered law's ``walking_box`` (:func:`slipfit.models.laws.walking_box`,
+#: which the fit reads per model).
+WALKING_BOX: dict[str, tuple[float, float]] = walking_box()
 
 #: Weight of the NLP's keep-close-to-the-start term in a fit (relative to the fit objective,
 #: which is O(1e-3..1) x 1e3): small enough not to bias the fitted values, non-zero so that
@@ -132,7 +134,7 @@ class SolveLog:
 
 # ---------------------------------------------------------------------- configuration
 def _model_dict(subject: Subject, model: Any) -> dict[str, Any]:
-    m: dict[str, Any] = {"cop": "omega2", "touchdown": "angle", "symmetric": False}
+    m: dict[str, Any] = {**fit_default_model(), "symmetric": False}
     if subject.model:
         m.update(subject.model)
     if isinstance(model, str):

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from slipfit.models.params import PARAM_SPECS, Params
+from slipfit.models.status import Status
 
 from ..subjects.subject import Subject
 
@@ -22,20 +23,22 @@ from .multistart import free_values
 from .objective import FitObjective
 from .options import FitConfig
 
-#: SI kind of each parameter (k~ -> N/m, lengths -> m, speeds -> m/s).
-PARAM_SI = {"k": ("N/m", lambda v, sc: v * sc.mass_kg * 9.81 / sc.leg_length_m),
-            "k_nl": ("N/m^3", lambda v, sc: v * sc.mass_kg * 9.81 / sc.leg_length_m ** 3),
-            "td_angle": ("rad", lambda v, sc: v), "d": ("m", lambda v, sc: v * sc.leg_length_m),
-            "n_gamma": ("1", lambda v, sc: v), "mu": ("m/rad", lambda v, sc: v * sc.leg_length_m),
-            "u_td": ("m/s", lambda v, sc: v * math.sqrt(9.81 * sc.leg_length_m)),
-            "rho": ("1", lambda v, sc: v)}
+def param_si(name: str) -> tuple[str, Any]:
+    """``(SI unit, conversion(value, scale))`` of parameter ``name``, from its ParamSpec's unit
+    kind and :class:`slipfit.models.units.Scale` (k~ -> N/m, lengths -> m, speeds -> m/s)."""
+    spec = PARAM_SPECS[name]
+    return spec.si_unit, spec.to_si
+
+
+#: SI unit and conversion of each parameter registered at import (see :func:`param_si`).
+PARAM_SI = {name: param_si(name) for name in PARAM_SPECS}
 
 
 @dataclass
 class FitResult:
     """A fit of one subject (see :func:`fit`)."""
 
-    status: str
+    status: Status
     message: str
     subject: Subject
     config: FitConfig
@@ -50,7 +53,7 @@ class FitResult:
 
     @property
     def solved(self) -> bool:
-        return self.status == "solved"
+        return self.status == Status.SOLVED
 
     def at_bounds(self, rel_tol: float = 1e-3) -> list[dict[str, Any]]:
         """Free quantities that ended at one of their fit bounds (the data pull them further)."""
@@ -106,7 +109,7 @@ class FitResult:
         sc = self.subject.scale
         out = {}
         for name in self.best.case.config.used_params:
-            unit, conv = PARAM_SI[name]
+            unit, conv = param_si(name)
             out[name] = {"unit": unit, **{leg: conv(self.params.get(name, leg), sc)
                                           for leg in self.params.legs}}
         out["apex_speed"] = {"unit": "m/s", "value": self.best.apex.vx * sc.factor("speed")}
@@ -180,7 +183,7 @@ class FitResult:
             return None
 
     def solver_stats(self) -> dict[str, Any]:
-        solved = [s for s in self.starts if s.status == "solved"]
+        solved = [s for s in self.starts if s.status == Status.SOLVED]
         return {"wall_s": self.wall_s, "n_starts": len(self.starts), "n_solved": len(solved),
                 "iterations": int(sum(s.iterations for s in self.starts)),
                 "best_start": min(solved, key=lambda s: s.objective).index if solved else None}
@@ -191,7 +194,7 @@ class FitResult:
         else:
             out = {"params": None, "apex": None, "events": [], "outputs": None,
                    "periodicity_residual": None, "solver": {"iterations": 0, "wall_s": self.wall_s}}
-        out["status"] = self.status
+        out["status"] = str(self.status)
         out["message"] = self.message
         out.pop("case", None)
         out.pop("nlp", None)
@@ -210,7 +213,7 @@ class FitResult:
             "symmetry": self.symmetry(),
             "fit_solver": self.solver_stats(),
             "objective": self.objective.describe() if self.objective else None,
-            "fit_objective": min((s.objective for s in self.starts if s.status == "solved"), default=None),
+            "fit_objective": min((s.objective for s in self.starts if s.status == Status.SOLVED), default=None),
             "config": self.config.to_dict(),
             "at_bounds": self.at_bounds(),
             "error_explanation": self.explain_errors(),

@@ -34,15 +34,16 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from slipfit.models.laws import template_values
 from slipfit.models.params import ModelConfig, Params
 from slipfit.ocp.solve import GaitProblem, GaitResult
 
-from .objective import FitObjective, curve_coefficients
+from .objective import TARGETS, FitKey, FitObjective, curve_coefficients
 from .options import CAREFUL_IPOPT, CONTINUATION_JUMP_IPOPT, CONTINUATION_STEP_IPOPT, SolveLog
 
-#: Free parameters' values of the template gait (non-dimensional).
-TEMPLATE_VALUES: dict[str, float] = {"k": 20.0, "td_angle": 0.35, "mu": 0.0, "d": 0.1,
-                                     "n_gamma": 4.0, "u_td": 0.0, "rho": 0.3}
+#: Free parameters' values of the template gait (non-dimensional), from the law records
+#: (:func:`slipfit.models.laws.template_values`) of the laws registered at import.
+TEMPLATE_VALUES: dict[str, float] = template_values()
 TEMPLATE_APEX_SPEED = 0.35
 
 #: Continuation budget: solves per continuation, and the smallest step in s before it stalls.
@@ -54,13 +55,15 @@ _TEMPLATES: dict[tuple, GaitResult | None] = {}
 
 def _key(config: ModelConfig, params: Params, va: float) -> tuple:
     vals = tuple(sorted((n, tuple(sorted(d.items()))) for n, d in params.values.items()))
-    return (config, vals, round(va, 12))
+    data = tuple(sorted((n, tuple(sorted(d.items()))) for n, d in params.data_constants.items()))
+    return (config, vals, data, round(va, 12))
 
 
-def template_params(base: Params, free_names: Sequence[str]) -> Params:
-    """``base`` with every free parameter name set to its :data:`TEMPLATE_VALUES` entry."""
-    upd = {n: {leg: TEMPLATE_VALUES[n] for leg in base.legs} for n in set(free_names)
-           if n in TEMPLATE_VALUES}
+def template_params(base: Params, free_names: Sequence[str], config: ModelConfig | None = None) -> Params:
+    """``base`` with every free parameter name set to its template value (the records of
+    ``config``'s laws; of every registered law when ``config`` is None)."""
+    values = template_values(config)
+    upd = {n: {leg: values[n] for leg in base.legs} for n in set(free_names) if n in values}
     return base.replace(upd)
 
 
@@ -88,7 +91,7 @@ def gait_hook_values(objective: FitObjective, gait) -> dict[str, Any]:
             v = out.get(name)
             v = v.get(leg) if isinstance(v, dict) else v
             vals.append(float(v) if v is not None and v * data > 0 else float(data))
-        hv["fit:targets"] = np.array(vals)
+        hv[TARGETS] = np.array(vals)
     cache = {}
     for leg, kf in objective.curves:
         if leg not in cache:
@@ -96,9 +99,9 @@ def gait_hook_values(objective: FitObjective, gait) -> dict[str, Any]:
         df = cache[leg]
         t = df["t"].to_numpy()
         col = {"grf:fy": "fy", "grf:fx": "fx", "power:p": "power", "power:p_vertical": "power_y"}[kf]
-        hv[f"fit:coef:{leg}:{kf}"] = curve_coefficients(t / t[-1], df[col].to_numpy(), objective.n_sine)
+        hv[FitKey("coef", leg, kf)] = curve_coefficients(t / t[-1], df[col].to_numpy(), objective.n_sine)
     for leg in objective.stance_legs:
-        hv[f"fit:stance:{leg}"] = [float(out["stance_time"][leg]), objective.stance_weights[leg]]
+        hv[FitKey("stance", leg)] = [float(out["stance_time"][leg]), objective.stance_weights[leg]]
     return hv
 
 
@@ -107,10 +110,11 @@ def blend_hook_values(h0: dict[str, Any], h1: dict[str, Any], s: float) -> dict[
     out = {}
     for k, v1 in h1.items():
         a, b = np.asarray(h0[k], float), np.asarray(v1, float)
-        if k == "fit:targets":
+        term = FitKey.parse(k).term
+        if term == TARGETS.term:
             out[k] = np.where(a * b > 0, np.sign(b) * np.abs(a) ** (1 - s) * np.abs(b) ** s,
                               (1 - s) * a + s * b)
-        elif k.startswith("fit:stance:"):
+        elif term == "stance":
             out[k] = [(1 - s) * a[0] + s * b[0], b[1]]
         else:
             out[k] = (1 - s) * a + s * b
@@ -206,7 +210,7 @@ def first_start(problem: GaitProblem, objective: FitObjective, base: Params,
     Returns ``(result or None, template params, template apex speed, report)``; ``log`` records
     every solve of the fit NLP with its IPOPT options."""
     config = problem.case.config
-    tp = template_params(base, free_names)
+    tp = template_params(base, free_names, config)
     reports = []
     speeds = [va for va in ([TEMPLATE_APEX_SPEED, gait_default] if apex_free else [gait_default])
               if va > 0 and math.isfinite(va)]

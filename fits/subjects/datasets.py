@@ -41,6 +41,11 @@ PROVENANCE: dict[str, dict[str, Any]] = {
 
 LAWS = ("omega1", "omega2")
 ERROR_KINDS = ("cum", "sim")
+#: The thesis' error tables of each COP law it fitted (sec. 4.3.1), and the law of its headline
+#: result (Table 4.6), which a variant without tables of its own is compared with.
+THESIS_TABLES = {"omega1": {"cum": "Table 4.3", "sim": "Table 4.5"},
+                 "omega2": {"cum": "Table 4.4", "sim": "Table 4.6"}}
+THESIS_HEADLINE_LAW = "omega2"
 STROKE_LEGS = ("MP", "LP")
 
 #: Nominal scale for literature sources that state no subject mass / leg length.
