@@ -297,3 +297,49 @@ def test_warm_start_round_trip(combo):
     assert again.iterations <= (2 if prob.free or prob.gait_free else 0)
     assert np.max(np.abs(again.x - res.x)) < 1e-9
     assert again.apex.y == pytest.approx(res.apex.y, abs=1e-10)
+
+
+# ---------------------------------------------------------------------------------------------
+# Noise-free fits through slipfit.fits recover the laws' parameters
+# ---------------------------------------------------------------------------------------------
+from slipfit.fits.cohort.variants import law_variants  # noqa: E402
+from slipfit.fits.fitting.fit import fit  # noqa: E402
+
+from _fit_synth import synthetic_subject  # noqa: E402  (registered by conftest.py)
+
+VARIANT_COMBOS = [(v["model"]["cop"], v["model"]["touchdown"], name) for name, v in law_variants().items()]
+
+
+@pytest.mark.parametrize("cop, td, variant", VARIANT_COMBOS, ids=[v for _, _, v in VARIANT_COMBOS])
+def test_noise_free_fit_recovers_the_law_parameters(cop, td, variant):
+    """A subject made by the simulator from the example gait (targets and GRF curves in SI) is
+    fitted with the cohort variant's free quantities and start values: the fit recovers the true
+    parameters (the starts differ from them) within 1 %."""
+    case = example_case(cop, td, True)
+    subj, truth = synthetic_subject(case, targets=("step_length", "single_support", "double_support",
+                                                   "cadence"))
+    v = law_variants()[variant]
+    params = dict(case["params"])                 # fixed quantities at their true values
+    params["k"] = 0.8 * case["params"]["k"]       # free ones start off: k~, theta_td, and the law's
+    free = list(v["free"])                        # at the variant's start values (or 15 % off)
+    if COP_LAWS[cop].data is not None:
+        # a measured profile is reversible about one touchdown angle only (see KNOWN_LIMITS):
+        # the fit keeps the true angle and recovers k~
+        free.remove("td_angle")
+    else:
+        params["td_angle"] = 0.9 * case["params"]["td_angle"]
+    for name in free:
+        if name in ("k", "td_angle", "apex_speed"):
+            continue
+        start = v["params"].get(name, 0.85 * params[name])
+        params[name] = start if start != params[name] else 0.85 * start
+    subj = dict(subj, model={**v["model"], "symmetric": True}, params=params)
+    res = fit(subj, free=free, starts=1)
+    assert res.solved, res.message
+    free_params = [f for f in free if f != "apex_speed"]
+    for name in free_params:
+        true = truth["params"].get(name, "R")
+        start = params[name]
+        assert abs(start - true) > 0.02 * abs(true) or abs(true) < 1e-9, (name, start, true)
+        got = res.params.get(name, "R")
+        assert got == pytest.approx(true, rel=0.01, abs=1e-3), (name, got, true)
