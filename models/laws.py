@@ -431,6 +431,31 @@ def register_touchdown_law(law: TouchdownLaw, *, replace: bool = False) -> Touch
     return law
 
 
+def unregister_cop_law(name: str) -> CopLaw:
+    """Remove a COP law (and the parameters and data field only it had) from the registries.
+
+    Phase models and NLPs already built for it stay valid; new ones can no longer name it."""
+    law = COP_LAWS.pop(name)
+    _drop_params(law.params)
+    if law.data is not None:
+        LAW_DATA.pop(law.data.name, None)
+    return law
+
+
+def unregister_touchdown_law(name: str) -> TouchdownLaw:
+    """Remove a touchdown law (and the parameters only it had) from the registries."""
+    law = TOUCHDOWN_LAWS.pop(name)
+    _drop_params(law.params)
+    return law
+
+
+def _drop_params(specs: Sequence[ParamSpec]) -> None:
+    used = {p.name for law in (*COP_LAWS.values(), *TOUCHDOWN_LAWS.values()) for p in law.params}
+    for s in specs:
+        if s.name not in used and PARAM_SPECS.get(s.name) == s:
+            del PARAM_SPECS[s.name]
+
+
 def cop_law(name: str) -> CopLaw:
     """The record of COP law ``name`` (ValueError naming the choices otherwise)."""
     try:
