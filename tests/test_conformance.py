@@ -248,10 +248,10 @@ def _walker_map(walker, z):
     """Apex -> next apex of the independent walker, relative to the stance COP."""
     dx, y, vx = z
     p = -dx
-    p_td = p + walker.apex_p_td(dx, y)
-    s = walker.step(0.0, [0.0, y, vx, 0.0], p_td)
+    p_td = p + walker.apex_p_td(dx, y, "R")
+    s = walker.step(0.0, [0.0, y, vx, 0.0], p_td, "R", "L")
     z3 = s["z_apex"]
-    pb = synth.cop_of(z3[0], z3[1], s["p_b"], walker.th, walker.mu)
+    pb = synth.cop_of(z3[0], z3[1], s["p_b"], walker.th["L"], walker.mu["L"])
     return np.array([z3[0] - pb, z3[1], z3[2]])
 
 
