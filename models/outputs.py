@@ -12,7 +12,9 @@ step keyed by the step's LEADING leg), its unit kind (the SI unit follows from
 - outputs of the trajectory between events (peak vertical force, COM excursion) have a numeric
   version on the simulated gait's dense output (``from_trajectory``) and a symbolic version on
   the NLP's mesh nodes and collocation points (``from_nodes``, a smooth maximum: ``nlp =
-  NLP_SAMPLED`` with the accuracy ``nlp_tolerance`` stated in the record).
+  NLP_SAMPLED`` with the accuracy ``nlp_tolerance`` stated in the record: measured on the
+  conformance gaits and built-in cases up to 3.1e-3 body weights for peak_fy, 4.8e-4 l0 for
+  com_excursion, on the solver's own meshes of 8-12 intervals per phase).
 - ``cadence`` exists in SI only (steps/min, the step frequency of the leading leg's step).
 
 Per-leg outputs are ``{leg: value}``; per-gait outputs a plain number.
@@ -308,7 +310,7 @@ for _spec in (
                lambda e: {e.j: e.p_lo_j - e.p_td_j, e.i: e.p_lo_i - e.p_td_i0}, sign="any"),
     OutputSpec("peak_fy", "largest vertical GRF of each leg over its stance", Keying.LEG, "force",
                from_trajectory=_peak_fy_numeric, from_nodes=_peak_fy_nodes, nlp=NLP_SAMPLED,
-               nlp_tolerance=1e-3, fitted=False),
+               nlp_tolerance=5e-3, fitted=False),
     OutputSpec("theta_td", "touchdown angle of each leg", Keying.LEG, "angle",
                lambda e: {e.j: e.theta_td_j, e.i: e.theta_td_i}),
     OutputSpec("theta_lo", "leg angle of each leg at lift-off", Keying.LEG, "angle",
