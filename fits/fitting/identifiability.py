@@ -199,7 +199,10 @@ def ift_jacobian(result, objective: FitObjective, free: list[FreeVar]) -> dict[s
         else:
             leg = f.leg if f.leg else nlp.free[0][1]
             theta_idx.append(nlp.layout.param(f.name, leg).start)
-    at_bound = np.abs(lam_x) > 1e-9
+    # a variable is held at its bound only where it sits there (a bound multiplier alone is not
+    # enough: an interior point method leaves multipliers ~ mu / distance on every bounded
+    # variable, so durations and the apex state were frozen and their sensitivities lost)
+    at_bound = (np.abs(lam_x) > 1e-9) & ((np.abs(x - nlp.lbx) < 1e-7) | (np.abs(x - nlp.ubx) < 1e-7))
     w_idx = [i for i in range(nlp.x.numel()) if i not in theta_idx and not at_bound[i]]
     A = Jg[np.ix_(active, w_idx)]
     B = Jg[np.ix_(active, theta_idx)]
