@@ -35,8 +35,8 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import solve_ivp
 
-from . import _integrate
-from ._integrate import EventSpec, PhaseIntegrator, SimulationFailure
+from . import integrate
+from .integrate import EventSpec, PhaseIntegrator, SimulationFailure
 from .case import ApexState, parse_case
 from .dynamics import PhaseModel, apex_energy, phase_model
 from .laws import TOUCHDOWN_LAWS, LawKind, Stance, stance_constants
@@ -50,7 +50,7 @@ length for omega2)."""
 NEWTON_MAXIT = 40
 METHODS = ("rk", "dop853")
 """Integrators of :func:`simulate`: ``rk`` (default; chunked DOP853-tableau steps inside CasADi,
-:mod:`slipfit.models._integrate`) and ``dop853`` (scipy's adaptive DOP853 with Python events)."""
+:mod:`slipfit.models.integrate`) and ``dop853`` (scipy's adaptive DOP853 with Python events)."""
 METHOD_NAMES = {"rk": "RK8 (DOP853 tableau, chunked CasADi steps)", "dop853": "DOP853"}
 
 
@@ -532,7 +532,7 @@ class _Simulator:
         self.method = method
         self._integs: list[PhaseIntegrator] = []
         k_max = max(params.get("k", leg) + abs(params.get("k_nl", leg)) for leg in config.legs)
-        self._h = min(_integrate.H_MAX, 0.1 / math.sqrt(max(k_max, 1.0)))
+        self._h = min(integrate.H_MAX, 0.1 / math.sqrt(max(k_max, 1.0)))
         self.law = config.cop_law
         self.td_law = config.touchdown_law
         self.rtol, self.atol, self.max_time = rtol, atol, max_time
@@ -582,7 +582,7 @@ class _Simulator:
         return sol
 
     def _run_rk(self, kind: str, ev: PhaseEvaluator, xd0: np.ndarray, t0: float, sw: str | None,
-                search_apex: bool) -> _integrate.PhaseResult:
+                search_apex: bool) -> integrate.PhaseResult:
         """One phase with the chunked integrator; events in the order of the dop853 path."""
         if kind == "SS":
             mode = self.td_law.name
@@ -605,11 +605,11 @@ class _Simulator:
     @staticmethod
     def _hint(ev: PhaseEvaluator, sol, i: int, j: int) -> None:
         """Warm-start the evaluator's algebraic COPs with the integrator's value at an event."""
-        if isinstance(sol, _integrate.PhaseResult) and ev.na:
+        if isinstance(sol, integrate.PhaseResult) and ev.na:
             ev.za = np.array(sol.z_events[i][j], dtype=float)
 
     def _record_rk(self, kind: str, stances: list[_Stance], step: int,
-                   sol: _integrate.PhaseResult, ev: PhaseEvaluator) -> Phase:
+                   sol: integrate.PhaseResult, ev: PhaseEvaluator) -> Phase:
         integ = sol.integ
         T, X, Z = sol.t, sol.y, sol.z
         t = np.union1d(T, np.linspace(T[0], T[-1], N_UNIFORM))
@@ -634,7 +634,7 @@ class _Simulator:
 
     def _record_phase(self, kind: str, stances: list[_Stance], step: int, sol, ev: PhaseEvaluator,
                       za0) -> Phase:
-        if isinstance(sol, _integrate.PhaseResult):
+        if isinstance(sol, integrate.PhaseResult):
             return self._record_rk(kind, stances, step, sol, ev)
         t0, t1 = sol.t[0], sol.t[-1]
         t = np.union1d(sol.t, np.linspace(t0, t1, N_UNIFORM))
@@ -844,7 +844,7 @@ def simulate(config: ModelConfig, params: Params, apex: ApexState, steps: int = 
         Longest phase (non-dimensional time) before the gait is declared fallen.
     method : {"rk", "dop853"}
         ``rk`` (default): chunks of fixed-size DOP853-tableau steps, each chunk one CasADi call
-        (:mod:`slipfit.models._integrate`), 10-30x faster.  ``dop853``: scipy ``solve_ivp``
+        (:mod:`slipfit.models.integrate`), 10-30x faster.  ``dop853``: scipy ``solve_ivp``
         with Python event functions (the reference; an independent cross-check).
 
     Returns

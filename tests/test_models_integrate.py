@@ -1,4 +1,4 @@
-"""The chunked Runge-Kutta phase integrator (models/_integrate.py) against scipy's adaptive DOP853
+"""The chunked Runge-Kutta phase integrator (models/integrate.py) against scipy's adaptive DOP853
 on a right-hand side written here from SPEC section 2, and its event location."""
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from slipfit.models._integrate import EventSpec, PhaseIntegrator, SimulationFailure, rk_functions
+from slipfit.models.integrate import EventSpec, PhaseIntegrator, SimulationFailure, rk_functions
 from slipfit.models.laws import COP_LAWS, stance_constants
 
 K, TH = 20.0, 0.35
