@@ -244,6 +244,38 @@ def test_grf_sign_and_power(combo):
     assert abs(e[-1] - e[0]) < 1e-7
 
 
+@pytest.mark.parametrize("combo", [combo_param(c) for c in COMBOS])
+def test_stance_grf_table_obeys_newton(combo):
+    """The per-leg stance GRF table (what fits, results and reports read, ``gait.grf(leg)``)
+    against Newton's law on the re-simulated COM: in single support of leg i, Fx_i = dvx/dt and
+    Fy_i - 1 = dvy/dt (body weights, g = 1).  A reversed Fx or a curve keyed by the other leg
+    fails here; the leading leg brakes after touchdown and pushes before lift-off."""
+    _, res = solved(combo)
+    g = resimulate(res)
+    for leg in res.case.config.legs:
+        df = g.grf(leg)
+        checked = 0
+        for t0, t1, shift in g.stance_window(leg):
+            for ph in g.phases:
+                if ph.kind != "SS" or ph.legs != (leg,):
+                    continue
+                m = (ph.t >= max(t0, ph.t[0])) & (ph.t <= min(t1, ph.t[-1]))
+                if m.sum() < 8:
+                    continue
+                t = ph.t[m]
+                ax = np.gradient(ph.com[2, m], t)[2:-2]
+                ay = np.gradient(ph.com[3, m], t)[2:-2]
+                fx = np.interp(t + shift, df["t"], df["fx"])[2:-2]
+                fy = np.interp(t + shift, df["t"], df["fy"])[2:-2]
+                scale = max(np.max(np.abs(ay)), np.max(np.abs(ax)), 1e-2)
+                assert np.max(np.abs(fx - ax)) < 2e-2 * scale, f"Fx of leg {leg} is not m ax"
+                assert np.max(np.abs(fy - 1.0 - ay)) < 2e-2 * scale, f"Fy of leg {leg} is not m(ay+g)"
+                checked += 1
+        assert checked, f"no single support of leg {leg} in the stride"
+        n = len(df)
+        assert df["fx"].iloc[1:max(2, n // 10)].mean() < 0 < df["fx"].iloc[-max(2, n // 10):-1].mean()
+
+
 def _walker_map(walker, z):
     """Apex -> next apex of the independent walker, relative to the stance COP."""
     dx, y, vx = z
