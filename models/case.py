@@ -1,7 +1,11 @@
 """Parsing and validation of a SPEC section 9 CASE into typed objects.
 
 A CASE is ``{"model", "params", "apex_speed" | "energy", "free", "apex", "subject"}``.  Nothing the
-user gave is altered: :attr:`Case.raw` keeps the input as given.
+user gave is altered: :attr:`Case.raw` keeps the input as given.  Types, shapes and names are
+checked against the shipped JSON Schema (``slipfit/schemas/case.schema.json``,
+:func:`slipfit.models.schema.validate`) before anything else; ranges by the parameters' specs;
+a ``subject``'s mass and leg length against :mod:`slipfit.models.plausibility` (its warnings in
+:attr:`Case.warnings`).
 """
 from __future__ import annotations
 
@@ -10,7 +14,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from . import plausibility
 from .params import PARAM_NAMES, ModelConfig, Params
+from .schema import validate
 from .units import Scale
 
 APEX_KEYS = ("leg", "dx", "y", "vx", "cop_progress", "cop_speed", "theta_td")
@@ -90,6 +96,7 @@ class Case:
     apex: ApexState | None = None
     scale: Scale | None = None
     raw: dict = field(default_factory=dict, compare=False)
+    warnings: tuple = field(default=(), compare=False)
 
     def free_params(self) -> list[tuple[str, str]]:
         """Free model parameters as ``(name, leg)`` pairs (for symmetric gaits the first leg)."""
@@ -126,13 +133,9 @@ def validate_free(free, config: ModelConfig, quantities: tuple[str, ...] = GAIT_
 
 
 def parse_case(case: Mapping[str, Any], *, require_gait: bool = True) -> Case:
-    """Validate a CASE dict; raise ValueError naming the field and value on bad input."""
-    if not isinstance(case, Mapping):
-        raise ValueError(f"a CASE must be a JSON object, got {type(case).__name__}")
-    known = {"model", "params", "apex_speed", "energy", "free", "apex", "subject", "options"}
-    unknown = set(case) - known
-    if unknown:
-        raise ValueError(f"unknown CASE field(s) {sorted(unknown)}; known: {sorted(known)}")
+    """Validate a CASE dict; raise ValueError (:class:`~slipfit.models.schema.InputError`) naming
+    the field and value on bad input."""
+    validate(case, "case")
     config = ModelConfig.from_dict(case.get("model"))
     params = Params.from_dict(case.get("params"), config.legs, symmetric=config.symmetric)
     data = config.cop_law.data
@@ -148,19 +151,21 @@ def parse_case(case: Mapping[str, Any], *, require_gait: bool = True) -> Case:
     gv = None
     if gq:
         gv = case[gq]
-        if not isinstance(gv, (int, float)) or isinstance(gv, bool) or not math.isfinite(gv) or gv <= 0:
-            raise ValueError(f"{gq} must be a finite positive number, got {gv!r}")
+        if not math.isfinite(gv) or gv <= 0:
+            raise ValueError(f"{gq} = {gv!r} must be a finite positive number")
         gv = float(gv)
-    free = case.get("free") or []
-    if isinstance(free, str) or not all(isinstance(f, str) for f in free):
-        raise ValueError(f"free must be a list of names, got {free!r}")
+    free = list(case.get("free") or [])
     validate_free(free, config)
     apex = ApexState.from_dict(case["apex"], config.legs) if case.get("apex") is not None else None
     scale = None
+    warnings: list[dict[str, str]] = []
     if case.get("subject") is not None:
         sub = case["subject"]
         for key in ("mass_kg", "leg_length_m"):
-            if key not in sub:
-                raise ValueError(f"subject.{key} is missing")
+            if not math.isfinite(sub[key]) or sub[key] <= 0:
+                raise ValueError(f"subject.{key} = {sub[key]!r} must be a finite positive number")
         scale = Scale(float(sub["mass_kg"]), float(sub["leg_length_m"]))
-    return Case(config, params, gq, gv, tuple(free), apex, scale, copy.deepcopy(dict(case)))
+        warnings = plausibility.raise_errors(
+            plausibility.check_scale(scale.mass_kg, scale.leg_length_m, "subject"))
+    return Case(config, params, gq, gv, tuple(free), apex, scale, copy.deepcopy(dict(case)),
+                tuple(warnings))

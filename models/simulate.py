@@ -41,6 +41,7 @@ from .case import ApexState, parse_case
 from .dynamics import PhaseModel, apex_energy, phase_model
 from .laws import TOUCHDOWN_LAWS, LawKind, Stance, stance_constants
 from .params import ModelConfig, Params
+from .schema import validate
 from .status import Status
 from .units import Scale
 
@@ -888,8 +889,7 @@ def simulate_case(case: Mapping[str, Any], steps: int = 2) -> dict[str, Any]:
     """
     t0 = time.perf_counter()
     try:
-        if not isinstance(case, Mapping):
-            raise ValueError(f"a CASE must be a JSON object, got {type(case).__name__}")
+        validate(case, "case")  # types and shapes first (one line naming the field)
         case = dict(case)
         raw_apex = case.get("apex")
         if raw_apex is None:
@@ -916,6 +916,8 @@ def simulate_case(case: Mapping[str, Any], steps: int = 2) -> dict[str, Any]:
         parsed = parse_case(case, require_gait=False)
         gait = simulate(parsed.config, parsed.params, parsed.apex, steps)
         out = gait.to_dict(parsed.scale)
+        if parsed.warnings:  # plausibility warnings of the input (slipfit.models.plausibility)
+            out["input_warnings"] = [dict(w) for w in parsed.warnings]
     except ValueError as exc:
         return {"status": str(Status.INVALID_INPUT), "message": str(exc), "params": None, "apex": None,
                 "events": [], "outputs": None, "periodicity_residual": None,

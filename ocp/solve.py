@@ -16,6 +16,7 @@ import numpy as np
 
 from slipfit.models.case import ApexState, Case, parse_case
 from slipfit.models.params import PARAM_SPECS, Params
+from slipfit.models.schema import validate
 from slipfit.models.simulate import Gait, event_mismatch, simulate
 from slipfit.models.status import Status
 
@@ -24,6 +25,12 @@ from .homotopy import homotopy_solve
 from .phases import phase_plan
 from .simguess import find_walking_start, guess_from_gait
 from .transcription import GaitNLP, ObjectiveHook
+
+#: Shooting intervals per phase a mesh may have (``n_intervals``, ``min_intervals``,
+#: ``max_intervals``): one interval of the order-6 collocation already walks; 200 per phase
+#: (about 1000 per stride) is 8x the automatic mesh of the stiffest thesis legs, and a solve there
+#: takes minutes (100 per phase: 77 s for builtin:omega2, which then fails; measured).
+MESH_LIMITS = (1, 200)
 
 #: How far outside the verification tolerances a converged solve may be and still count as
 #: :meth:`GaitProblem.converged` (the mesh's discretisation error, not a different gait).
@@ -70,13 +77,23 @@ class SolveOptions:
     event_tol: float = 1e-5
     ipopt: tuple = ()
 
+    def __post_init__(self) -> None:
+        lo, hi = MESH_LIMITS
+        for name in ("n_intervals", "min_intervals", "max_intervals"):
+            v = getattr(self, name)
+            if v is not None and not lo <= v <= hi:
+                raise ValueError(f"{name} = {v!r} shooting intervals per phase is outside {lo}-{hi} "
+                                 f"(MESH_LIMITS: a finer mesh only costs time; the automatic mesh "
+                                 f"uses {self.min_intervals}-{self.max_intervals})")
+        if self.degree < 1:
+            raise ValueError(f"degree = {self.degree!r} must be >= 1")
+        if self.max_refinements < 0:
+            raise ValueError(f"max_refinements = {self.max_refinements!r} must be >= 0")
+
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any] | None) -> "SolveOptions":
+        validate(raw or {}, "solve_options")
         raw = dict(raw or {})
-        known = set(cls.__dataclass_fields__)
-        bad = set(raw) - known
-        if bad:
-            raise ValueError(f"unknown solve option(s) {sorted(bad)}; known: {sorted(known)}")
         if "ipopt" in raw:
             raw["ipopt"] = tuple(sorted(dict(raw["ipopt"]).items()))
         return cls(**raw)
@@ -403,4 +420,7 @@ def solve(case: Mapping[str, Any], **options: Any) -> dict[str, Any]:
         return {"status": str(Status.INVALID_INPUT), "message": str(exc), "params": None, "apex": None,
                 "events": [], "outputs": None, "periodicity_residual": None,
                 "solver": {"iterations": 0, "wall_s": 0.0}}
-    return problem.solve().to_dict()
+    out = problem.solve().to_dict()
+    if problem.case.warnings:  # plausibility warnings of the input (slipfit.models.plausibility)
+        out["input_warnings"] = [dict(w) for w in problem.case.warnings]
+    return out

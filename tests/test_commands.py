@@ -33,11 +33,11 @@ def test_load_json_names_the_file(tmp_path):
     good = tmp_path / "c.json"
     good.write_text('{"a": [1, 2.5]}')
     assert load_json(str(good)) == {"a": [1, 2.5]}
-    with pytest.raises(InvalidInput, match="file not found: .*missing.json"):
+    with pytest.raises(InvalidInput, match="missing.json: file not found"):
         load_json(str(tmp_path / "missing.json"))
     bad = tmp_path / "bad.json"
     bad.write_text("{not json")
-    with pytest.raises(InvalidInput, match="bad.json is not valid JSON"):
+    with pytest.raises(InvalidInput, match="bad.json: not valid JSON"):
         load_json(str(bad))
 
 
@@ -61,4 +61,4 @@ def test_python_dash_m_slipfit(tmp_path):
     res = subprocess.run([sys.executable, "-m", "slipfit", "simulate", str(bad)], capture_output=True,
                          text=True)
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
-    assert res.stderr.startswith("slipfit simulate: invalid input:") and "Traceback" not in res.stderr
+    assert res.stderr.startswith("slipfit simulate: error:") and "Traceback" not in res.stderr

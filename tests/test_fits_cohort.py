@@ -343,8 +343,10 @@ def test_every_variant_gives_valid_options_for_every_stroke_subject():
 
 def test_store_writes_strict_json_and_compares_options(tmp_path):
     store = CohortStore(tmp_path)
-    doc = {"subject_id": "a/b", "model_variant": "m", "status": "solved", "fit_options": {"starts": 1},
-           "x": float("nan"), "y": [float("inf"), 1.0]}
+    # a final fit ("failed": no solution to check; a "solved" one must carry a solution, see
+    # test_errors_store.py)
+    doc = {"subject_id": "a/b", "model_variant": "m", "status": "failed", "message": "no start solved",
+           "fit_options": {"starts": 1}, "x": float("nan"), "y": [float("inf"), 1.0]}
     path = store.write_fit(doc)
     assert path.name == "a_b__m.json"
     back = read_json_strict(path)

@@ -47,7 +47,9 @@ def test_curve_units_axes_and_fields_are_the_ones_a_subject_accepts():
             for axis in CURVE_AXES:
                 raw = copy.deepcopy(BASE)
                 t = [0.0, 0.2, 0.4] if axis == "time" else [0.0, 30.0, 60.0]
-                raw[kind] = {"R": {"t": t, field: [0.0, 1.0, 0.0], "unit": unit, "axis": axis}}
+                # a walking stance's size in that unit (GRF: 1.1 BW; plausibility checks it)
+                peak = {"N": 1.1 * 9.81 * BASE["mass_kg"], "BW": 1.1}.get(unit, 1.0)
+                raw[kind] = {"R": {"t": t, field: [0.0, peak, 0.0], "unit": unit, "axis": axis}}
                 assert Subject.from_dict(raw)
         raw = copy.deepcopy(BASE)
         raw[kind] = {"R": {"t": [0.0, 0.2, 0.4], field: [0.0, 1.0, 0.0], "unit": "furlong"}}

@@ -10,11 +10,18 @@ from slipfit.fits.cohort.summary import format_number
 from slipfit.fits.cohort.variants import VARIANTS
 from slipfit.models.laws import FIT_DEFAULT_COP
 
-from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK
+from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, InvalidInput, check_output_dir
 
 
 def run(args: argparse.Namespace) -> int:
     """Fit the cohort of ``args``; exit 0 all solved, 1 some not, 2 invalid input, 130 interrupted."""
+    for name in ("workers", "starts"):
+        v = getattr(args, name)
+        if v is not None and v < 1:
+            raise InvalidInput(f"--{name} {v}: must be >= 1")
+    if args.timeout is not None and not args.timeout > 0:
+        raise InvalidInput(f"--timeout {args.timeout:g}: must be a positive number of seconds")
+    check_output_dir(args.out)
     try:
         with stop_on_sigterm():
             res = run_cohort(args.source, args.out, args.models,
@@ -22,13 +29,17 @@ def run(args: argparse.Namespace) -> int:
                              scheduler=args.scheduler, starts=args.starts, seed=args.seed,
                              timeout_s=args.timeout, subject_ids=args.subjects,
                              progress=not args.no_progress, identifiability=args.identifiability)
-    except (ValueError, ImportError) as exc:
-        print(f"slipfit cohort: invalid input: {exc}", file=sys.stderr)
-        return EXIT_INVALID
+    except ImportError as exc:  # --scheduler without the dask extra
+        raise InvalidInput(str(exc)) from None
     except KeyboardInterrupt:
         print(f"slipfit cohort: interrupted; finished fits are stored in {args.out}; rerun to continue",
               file=sys.stderr)
         return EXIT_INTERRUPTED
+    if res.lock_note:
+        print(f"note: {res.lock_note}", file=sys.stderr)
+    for name, why in sorted(res.problems.items()):
+        print(f"warning: {why}: not counted as a fit; a run with its subject and model fits "
+              f"it again", file=sys.stderr)
     print(f"{len(res.docs)} fits ({len(res.fitted)} fitted now, {len(res.skipped)} stored before): "
           + ", ".join(f"{k} {v}" for k, v in sorted(res.statuses.items())))
     if res.summary:

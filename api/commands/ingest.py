@@ -2,13 +2,14 @@
 from __future__ import annotations
 
 import argparse
+import math
 import warnings
 from pathlib import Path
 
 from slipfit.fits.ingest.pipeline import ingest, write_subject
 from slipfit.fits.ingest.io import IngestWarning
 
-from .common import InvalidInput
+from .common import InvalidInput, check_output_file
 
 
 def _plates(text: str | None) -> list[str] | None:
@@ -20,22 +21,43 @@ def _plates(text: str | None) -> list[str] | None:
     return feet
 
 
-def check_out(path: str, what: str = "--out") -> Path:
-    """An output path whose folder exists (or can be made) and is writable, before any work."""
-    out = Path(path)
-    if out.is_dir():
-        raise InvalidInput(f"{what} {path}: is a folder; give a file name")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InvalidInput(f"{what} {path}: cannot make its folder ({exc.strerror})") from None
-    return out
+def _check_inputs(args: argparse.Namespace) -> list[dict[str, str]]:
+    """The files, numbers and --out of ``args`` before reading anything: one line naming what
+    is wrong (:class:`InvalidInput`), else the plausibility warnings
+    (:mod:`slipfit.models.plausibility`)."""
+    from slipfit.models import plausibility as pl
+
+    for f in args.files:
+        p = Path(f)
+        if p.is_dir():
+            raise InvalidInput(f"{f}: is a folder, not a force, ExternalLoads or marker file")
+        if not p.is_file():
+            raise InvalidInput(f"{f}: file not found")
+    check_output_file(args.out)
+    if not (math.isfinite(args.mass) and args.mass > 0):
+        raise InvalidInput(f"--mass {args.mass:g}: the body mass must be a positive number of kg")
+    findings = pl.check_body_mass(args.mass, "--mass")
+    if args.leg_length is not None:
+        if not (math.isfinite(args.leg_length) and args.leg_length > 0):
+            raise InvalidInput(f"--leg-length {args.leg_length:g}: must be a positive number of m")
+        findings += pl.check_leg_length(args.leg_length, "--leg-length")
+    if args.height is not None and not (math.isfinite(args.height) and 0 < args.height < 3):
+        raise InvalidInput(f"--height {args.height:g}: must be a body height in m (0-3)")
+    if args.belt_speed is not None:
+        findings += pl.check_belt_speed(args.belt_speed, "--belt-speed")
+        if args.leg_length:
+            findings += [f for f in pl.check_walking_speed(args.belt_speed, args.leg_length,
+                                                           "--belt-speed") if f.level == "error"]
+    if not (math.isfinite(args.threshold) and args.threshold > 0):
+        raise InvalidInput(f"--threshold {args.threshold:g}: must be a positive force in N")
+    return pl.raise_errors(findings)
 
 
 def run(args: argparse.Namespace) -> int:
     """Ingest the files of ``args`` into a subject JSON (and a figure with ``--plot``); exit 0.
     Bad input (IngestError and other ValueErrors): one line, exit 2."""
-    out = check_out(args.out)
+    found = _check_inputs(args)
+    out = Path(args.out)
     try:
         with warnings.catch_warnings(record=True):
             warnings.simplefilter("always", IngestWarning)
@@ -46,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
                 kinematic_events=not args.no_marker_events, return_analyses=True)
     except ValueError as exc:
         raise InvalidInput(str(exc)) from None
+    notes = subject["provenance"]["warnings"]
+    notes += [f"[{w['code']}] {w['message']}" for w in found]
     write_subject(subject, out)
     msg = (f"wrote {out}: {len(subject['targets'])} targets, legs {subject['legs']}, "
            f"{len(subject['provenance']['missing'])} missing, "
@@ -55,6 +79,9 @@ def run(args: argparse.Namespace) -> int:
         png = plot_trial(analyses, out.with_suffix(".png"), title=subject["id"])
         msg += f"; figure {png}"
     print(msg)
+    for n in notes:
+        if n.startswith("["):  # the named plausibility warnings (slipfit.models.plausibility)
+            print(f"warning {n}")
     return 0
 
 
@@ -66,7 +93,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("files", nargs="+",
                    help=".mot/.sto/.c3d/.csv force files, ExternalLoads .xml, .trc markers")
     p.add_argument("--mass", type=float, required=True, help="body mass, kg")
-    p.add_argument("--belt-speed", type=float, default=None, help="treadmill belt speed, m/s")
+    p.add_argument("--belt-speed", type=float, default=None,
+                   help="treadmill belt speed, m/s (positive; required for a treadmill recording)")
     p.add_argument("--leg-length", type=float, default=None, help="leg length l0, m (else eq. 4.1)")
     p.add_argument("--height", type=float, default=None, help="body height, m (cross-check)")
     p.add_argument("--threshold", type=float, default=20.0, help="vertical force threshold, N")

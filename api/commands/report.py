@@ -3,22 +3,24 @@
 from __future__ import annotations
 
 import argparse
-import sys
+from pathlib import Path
 
-from slipfit.fits.cohort.store import StoreError
 from slipfit.fits.report.build import FIGURES_DIR, MAP_BUDGET_S, build_report
+
+from .common import InvalidInput, check_output_dir
 
 
 def run(args: argparse.Namespace) -> int:
     """Write the report of the store of ``args``; exit 0, or 2 for a store without fits."""
-    try:
-        rep = build_report(args.dir, solution_map=not args.no_map, subjects=args.subjects,
-                           map_grid=args.map_grid, map_fit=args.map_fit,
-                           map_budget_s=args.map_budget if args.map_budget > 0 else None,
-                           html=args.html)
-    except StoreError as exc:
-        print(f"slipfit report: invalid input: {exc}", file=sys.stderr)
-        return 2
+    if not Path(args.dir).is_dir():
+        raise InvalidInput(f"{args.dir}: no such store folder")
+    if args.map_grid < 1:
+        raise InvalidInput(f"--map-grid {args.map_grid}: must be >= 1")
+    check_output_dir(args.dir, "DIR", create=False)  # the report is written into the store
+    rep = build_report(args.dir, solution_map=not args.no_map, subjects=args.subjects,
+                       map_grid=args.map_grid, map_fit=args.map_fit,
+                       map_budget_s=args.map_budget if args.map_budget > 0 else None,
+                       html=args.html)
     n_ok = sum(f.status == "solved" for f in rep.fits)
     print(f"report: {rep.markdown}" + (f" and {rep.html}" if rep.html else ""))
     print(f"  {len(rep.fits)} fits ({n_ok} solved), {len(rep.figures)} figures in "

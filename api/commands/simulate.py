@@ -2,26 +2,29 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 from slipfit.models.jsonio import write_json
 
-from .common import EXIT_FAILED, EXIT_INVALID, EXIT_OK, InvalidInput, load_json, summarise
+from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_file, load_json, summarise
+
+#: Most steps one simulation may take (each is an event-driven integration of a few phases).
+MAX_STEPS = 10000
 
 
 def run(args: argparse.Namespace) -> int:
     """Simulate the CASE of ``args``; exit 0 simulated, 1 fell, 2 invalid input."""
     from slipfit.models.simulate import simulate_case
 
-    if args.steps < 1:
-        raise InvalidInput(f"--steps = {args.steps} must be >= 1")
-    case = load_json(args.case)
+    if not 1 <= args.steps <= MAX_STEPS:
+        raise InvalidInput(f"--steps {args.steps}: the number of steps must be 1-{MAX_STEPS}")
+    if args.out:
+        check_output_file(args.out)
+    case = load_json(args.case, "CASE")
     result = simulate_case(case, steps=args.steps)
     if result["status"] == "invalid_input":
-        print(f"slipfit simulate: invalid input: {result['message']}", file=sys.stderr)
         if args.out:
             write_json(args.out, result)
-        return EXIT_INVALID
+        raise InvalidInput(f"{args.case}: {result['message']}")
     print(summarise(result))
     if args.out:
         write_json(args.out, result)

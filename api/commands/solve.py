@@ -2,39 +2,41 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 from slipfit.models.jsonio import write_json
-
+from slipfit.models.status import SPEC_STATUSES, Status
 from slipfit.ocp.cases import ALL_CASES as builtin_cases
 
-from .common import EXIT_FAILED, EXIT_INVALID, EXIT_OK, InvalidInput, load_json, summarise
+from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_file, load_json, summarise
 
 
 def run(args: argparse.Namespace) -> int:
     """Solve the CASE of ``args``; exit 0 solved, 1 not solved, 2 invalid input."""
-    from slipfit.ocp.solve import solve
+    from slipfit.ocp.solve import MESH_LIMITS, solve
 
+    if args.out:
+        check_output_file(args.out)
+    if args.intervals is not None and not MESH_LIMITS[0] <= args.intervals <= MESH_LIMITS[1]:
+        raise InvalidInput(f"--intervals {args.intervals}: shooting intervals per phase must be "
+                           f"{MESH_LIMITS[0]}-{MESH_LIMITS[1]} (default: chosen from the leg "
+                           f"stiffness)")
     if args.case.startswith("builtin:"):
-        from slipfit.ocp.cases import ALL_CASES
-
         name = args.case.split(":", 1)[1]
-        if name not in ALL_CASES:
-            raise InvalidInput(f"unknown built-in case {name!r}; known: {sorted(ALL_CASES)}")
-        case = ALL_CASES[name]()
+        if name not in builtin_cases:
+            raise InvalidInput(f"unknown built-in case {name!r}; known: {sorted(builtin_cases)}")
+        case = builtin_cases[name]()
     else:
-        case = load_json(args.case)
+        case = load_json(args.case, "CASE")
     opts = {}
     if args.intervals is not None:
         opts["n_intervals"] = args.intervals
     result = solve(case, **opts)
     if args.out:
         write_json(args.out, result)
-    if result["status"] == "invalid_input":
-        print(f"slipfit solve: invalid input: {result['message']}", file=sys.stderr)
-        return EXIT_INVALID
+    if result["status"] == Status.INVALID_INPUT:
+        raise InvalidInput(f"{args.case}: {result['message']}")
     print(summarise(result))
-    return EXIT_OK if result["status"] == "solved" else EXIT_FAILED
+    return EXIT_OK if result["status"] == Status.SOLVED else EXIT_FAILED
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -42,8 +44,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p = subparsers.add_parser(
         "solve", help="find the periodic gait of a CASE (multi-phase NLP, IPOPT), verified",
         description="Solve a CASE (SPEC section 9) for its periodic gait; free quantities are kept "
-                    "closest to their given values. RESULT status: solved | infeasible | "
-                    "not_converged | failed_verification | invalid_input.")
+                    "closest to their given values. RESULT status: "
+                    + " | ".join(SPEC_STATUSES) + ".")
     p.add_argument("case", metavar="CASE.json",
                    help="CASE file, or builtin:NAME for a built-in case of slipfit.ocp.cases "
                         f"({', '.join(builtin_cases)})")

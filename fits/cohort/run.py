@@ -77,7 +77,8 @@ def _subjects_from_csv(path: Path) -> list[Subject]:
         try:
             subjects.append(Subject.from_row(row))
         except ValueError as exc:
-            raise ValueError(f"{path}: row {i + 1} (id {row.get('id')!r}): {exc}") from None
+            # row i + 1 of the data is line i + 2 of the file (line 1 is the header)
+            raise ValueError(f"{path}: row {i + 1} (line {i + 2}, id {row.get('id')!r}): {exc}") from None
     return subjects
 
 
@@ -147,6 +148,10 @@ class CohortRun:
         Pairs fitted by this run, and pairs already stored with a final status.
     summary : dict or None
         :func:`cohort_summary` of the store (when written).
+    problems : dict
+        Stored fit files that were unreadable or invalid (refitted): ``{file name: why}``.
+    lock_note : str or None
+        Set when a lock file left by a process that is gone was taken over.
     """
 
     store: CohortStore
@@ -155,6 +160,8 @@ class CohortRun:
     fitted: list[tuple[str, str]] = field(default_factory=list)
     skipped: list[tuple[str, str]] = field(default_factory=list)
     summary: dict[str, Any] | None = None
+    problems: dict[str, str] = field(default_factory=dict)
+    lock_note: str | None = None
 
     @property
     def statuses(self) -> dict[str, int]:
@@ -257,30 +264,37 @@ def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: 
     store = CohortStore(out)
     batch = {"starts": starts, "seed": seed, "timeout_s": timeout_s, "identifiability": identifiability,
              "solve_options": dict(solve_options or {})}
-    config = _config(store, desc, names, table, batch)
-    run = {"run": len(config["runs"]) + 1, "started": now_iso(), "finished": None, "workers": workers,
-           "scheduler": None if scheduler is None else str(getattr(scheduler, "scheduler_address", scheduler)),
-           "n_tasks": len(tasks)}
-    docs, pending, skipped = _split_done(store, tasks)
-    run["n_skipped"] = len(skipped)
-    config["runs"].append(run)
-    store.write_config(config)
-    record = Recorder(store, run["run"], docs, ([s.id for s in subjects], names))
-    try:
-        run_tasks(pending, workers=workers, scheduler=scheduler, progress=progress, on_done=record,
-                  desc=f"cohort {Path(out).name}")
-    finally:
-        run.update(finished=now_iso(), n_fitted=len(record.fitted),
-                   interrupted=len(record.fitted) < len(pending))
+    with store.lock() as lock:  # one writer per folder (StoreLocked names the other one)
+        config = _config(store, desc, names, table, batch)
+        run = {"run": len(config["runs"]) + 1, "started": now_iso(), "finished": None,
+               "workers": workers, "n_tasks": len(tasks),
+               "scheduler": None if scheduler is None else str(getattr(scheduler, "scheduler_address",
+                                                                       scheduler))}
+        docs, pending, skipped = _split_done(store, tasks)
+        run["n_skipped"] = len(skipped)
+        if store.problems:
+            run["unreadable_fits"] = dict(store.problems)
+        if lock.note:
+            run["lock_note"] = lock.note
+        config["runs"].append(run)
         store.write_config(config)
-        record.write_table()
-    keys = [t.key for t in tasks]
-    full = store.read_results()
-    mine = set(keys)
-    frame = full[[(s, m) in mine for s, m in zip(full.subject_id, full.model)]].reset_index(drop=True)
-    result = CohortRun(store, frame, {k: docs[k] for k in keys if k in docs}, record.fitted, skipped)
-    if summary:
-        result.summary = write_summary(store.root)
+        record = Recorder(store, run["run"], docs, ([s.id for s in subjects], names))
+        try:
+            run_tasks(pending, workers=workers, scheduler=scheduler, progress=progress,
+                      on_done=record, desc=f"cohort {Path(out).name}")
+        finally:
+            run.update(finished=now_iso(), n_fitted=len(record.fitted),
+                       interrupted=len(record.fitted) < len(pending))
+            store.write_config(config)
+            record.write_table()
+        keys = [t.key for t in tasks]
+        full = store.read_results()
+        mine = set(keys)
+        frame = full[[(s, m) in mine for s, m in zip(full.subject_id, full.model)]].reset_index(drop=True)
+        result = CohortRun(store, frame, {k: docs[k] for k in keys if k in docs}, record.fitted,
+                           skipped, problems=dict(store.problems), lock_note=lock.note)
+        if summary:
+            result.summary = write_summary(store.root)
     return result
 
 

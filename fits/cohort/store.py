@@ -8,6 +8,8 @@ Layout of an output folder ``DIR``::
     DIR/results.csv                          one row per (subject, variant), rebuilt from the JSONs
     DIR/log.jsonl                            one line per finished fit: {"run", "subject_id",
                                              "model", "status", "wall_s", "finished"}
+    DIR/cohort.lock                          the writer's lock (:class:`StoreLock`): one batch writes
+                                             a folder at a time
 
 Every file is written atomically (a temporary file in the same folder, then :func:`os.replace`), so an
 interrupted batch leaves only complete files.  JSON is strict: NaN and infinities are written as
@@ -25,7 +27,16 @@ errors); ``sym.<output>.model|data|ratio`` (MP/LP symmetry ratios, Table 4.7).
 
 Reading a store: :func:`load_store` gives every fit as a :class:`StoredFit` (its JSON joined with
 its ``results.csv`` row; :meth:`StoredFit.gait` re-simulates it with :func:`resimulate`), or
-raises :class:`StoreError` for a store that cannot be read.
+raises :class:`StoreError` for a store that cannot be read.  Every fit JSON is checked when it is
+read (:func:`check_fit_doc`): a truncated, corrupt or foreign file is reported as
+``"unreadable"`` with the reason, refitted by a rerun, and never counted as solved, whatever
+``results.csv`` says.
+
+One writer per folder: :meth:`CohortStore.lock` holds an exclusive lock on ``DIR/cohort.lock``
+(``fcntl.flock``: the kernel drops it when its process ends, however it ends); the file says who
+holds it (pid, host, start), so a second batch into the same folder is refused with a
+:class:`StoreLocked` error naming the first, and a lock file left by a process that is gone (by
+pid and host) is taken over with a note.
 """
 from __future__ import annotations
 
@@ -34,6 +45,8 @@ import json
 import math
 import os
 import re
+import socket
+import sys
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,9 +56,11 @@ import pandas as pd
 
 from slipfit.models.case import ApexState
 from slipfit.models.params import PARAM_SPECS, ModelConfig, Params
+from slipfit.models.simulate import Gait
 from slipfit.models.status import FINAL_FIT_STATUSES, FIT_STATUSES
 from slipfit.models.units import SI_UNITS
-from slipfit.models.simulate import Gait, simulate
+
+from ..fitting.quality import resimulate
 
 #: Statuses a stored fit can have (:class:`slipfit.models.status.Status`); FINAL ones are skipped
 #: by a rerun, the others are refit.
@@ -207,6 +222,8 @@ class CohortStore:
         self.config_path = self.root / "config.json"
         self.results_path = self.root / "results.csv"
         self.log_path = self.root / "log.jsonl"
+        #: Stored fit files found unreadable or invalid while reading: {file name: why}.
+        self.problems: dict[str, str] = {}
 
     # -- paths
     def fit_path(self, subject_id: str, model: str) -> Path:
@@ -225,13 +242,24 @@ class CohortStore:
         """Write ``config.json`` atomically."""
         write_json_atomic(self.config_path, dict(config))
 
+    # -- lock
+    def lock(self) -> "StoreLock":
+        """The folder's writer lock (a context manager; :class:`StoreLocked` if another process
+        holds it)."""
+        return StoreLock(self.root)
+
     # -- fits
     def read_fit(self, subject_id: str, model: str) -> dict[str, Any] | None:
-        """A stored fit document, or None when absent or unreadable (a refit then replaces it)."""
-        try:
-            return read_json_strict(self.fit_path(subject_id, model))
-        except (OSError, ValueError):
+        """A stored fit document, or None when absent, unreadable or invalid
+        (:func:`check_fit_doc`; a refit then replaces it, and :attr:`problems` says why)."""
+        path = self.fit_path(subject_id, model)
+        if not path.exists():
             return None
+        doc, why = read_fit_json(path)
+        if why is not None:
+            self.problems[path.name] = why
+            return None
+        return doc
 
     def write_fit(self, doc: Mapping[str, Any]) -> Path:
         """Store one fit document (needs ``subject_id`` and ``model_variant``); returns its path."""
@@ -259,10 +287,11 @@ class CohortStore:
             return []
         out = []
         for p in sorted(self.fits_dir.glob("*.json")):
-            try:
-                out.append(read_json_strict(p))
-            except (OSError, ValueError):
+            doc, why = read_fit_json(p)
+            if why is not None:
+                self.problems[p.name] = why
                 continue
+            out.append(doc)
         return out
 
     # -- results table
@@ -310,7 +339,118 @@ def _normal(obj: Any) -> Any:
 
 # ---------------------------------------------------------------------- reading a store
 class StoreError(ValueError):
-    """The store directory is missing, has no fits, or lacks a requested subject."""
+    """The store directory is missing, has no fits, or lacks a requested subject; or another
+    batch is writing it (:class:`StoreLocked`)."""
+
+
+class StoreLocked(StoreError):
+    """Another process holds the store's writer lock (the message names it)."""
+
+
+LOCK_NAME = "cohort.lock"
+
+
+def _process_start(pid: int) -> str | None:
+    """The start time of process ``pid`` in clock ticks since boot (Linux /proc), or None."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat.rsplit(")", 1)[1].split()[19]
+
+
+def _alive(pid: int, start: str | None) -> bool:
+    """Whether process ``pid`` runs on this host (and is the one that started at ``start``)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass
+    now = _process_start(pid)
+    return start is None or now is None or now == start
+
+
+class StoreLock:
+    """Exclusive writer lock of a store folder, ``DIR/cohort.lock`` (a context manager).
+
+    The lock is an ``fcntl.flock`` on the file, which the kernel drops when the holding process
+    ends (also when it is killed); the file's content ({pid, host, process start, started,
+    command}) names the holder in the :class:`StoreLocked` error of a second writer.  A lock file
+    whose holder is gone (same host: pid not running, or running but started at another time,
+    i.e. a reused pid) is taken over; :attr:`note` says so.
+    """
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        self.path = self.root / LOCK_NAME
+        self._fd: int | None = None
+        self.note: str | None = None
+
+    def holder(self) -> dict[str, Any] | None:
+        """The content of the lock file (who holds or held it), or None."""
+        try:
+            data = json.loads(self.path.read_text(encoding="utf-8") or "null")
+        except (OSError, ValueError):
+            return None
+        return data if isinstance(data, dict) else None
+
+    def _describe(self, h: dict[str, Any] | None) -> str:
+        if not h:
+            return "another process"
+        return (f"pid {h.get('pid')} on host {h.get('host')} (started {h.get('started')}: "
+                f"{h.get('command') or 'slipfit cohort'})")
+
+    def acquire(self) -> "StoreLock":
+        import fcntl
+
+        self.root.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            h = self.holder()
+            raise StoreLocked(f"{self.root}: another slipfit cohort is writing this folder: "
+                              f"{self._describe(h)}; wait for it to finish, or give another "
+                              f"--out") from None
+        except OSError:
+            os.close(fd)
+            raise
+        old = self.holder()
+        if old and old.get("pid") is not None:
+            same_host = old.get("host") == socket.gethostname()
+            gone = same_host and not _alive(int(old["pid"]), old.get("process_start"))
+            self.note = (f"took over the lock file of {self._describe(old)}: "
+                         + ("that process is no longer running" if gone else
+                            "it holds no lock (the process ended)"))
+        me = {"pid": os.getpid(), "host": socket.gethostname(),
+              "process_start": _process_start(os.getpid()), "started": now_iso(),
+              "command": " ".join(["slipfit", *sys.argv[1:]]) if sys.argv else None}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, (json.dumps(me) + "\n").encode(), 0)
+        os.fsync(fd)
+        self._fd = fd
+        return self
+
+    def release(self) -> None:
+        """Drop the lock and empty the file (it stays: removing it would race a waiting writer)."""
+        if self._fd is None:
+            return
+        import fcntl
+
+        try:
+            os.ftruncate(self._fd, 0)
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+        finally:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> "StoreLock":
+        return self.acquire()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.release()
 
 
 @dataclass
@@ -411,15 +551,59 @@ def read_results_csv(directory: str | Path) -> pd.DataFrame | None:
     return store.read_results() if store.results_path.is_file() else None
 
 
-def read_fit_json(path: Path) -> tuple[dict[str, Any] | None, str | None]:
+def read_json_object(path: Path) -> tuple[dict[str, Any] | None, str | None]:
     """``(the JSON object, None)`` of a stored file, or ``(None, why it cannot be read)``."""
     try:
         data = read_json_strict(path)
     except (OSError, ValueError) as exc:  # json.JSONDecodeError is a ValueError
-        return None, f"cannot read {path.name}: {exc}"
+        return None, f"cannot read {path.name}: {' '.join(str(exc).split())}"
     if not isinstance(data, dict):
         return None, f"{path.name} is not a JSON object"
     return data, None
+
+
+def read_fit_json(path: Path) -> tuple[dict[str, Any] | None, str | None]:
+    """``(the fit document, None)`` of a stored file, or ``(None, why it cannot be used)``: not
+    readable, not JSON (e.g. truncated), or not a valid fit document (:func:`check_fit_doc`)."""
+    try:
+        data = read_json_strict(path)
+    except (OSError, ValueError) as exc:  # json.JSONDecodeError is a ValueError
+        return None, f"cannot read {path.name}: {' '.join(str(exc).split())}"
+    why = check_fit_doc(data)
+    if why is not None:
+        return None, f"{path.name} is not a valid fit: {why}"
+    return data, None
+
+
+#: Fields every stored fit document has (``FitResult.to_dict()`` plus the batch's own).
+FIT_DOC_FIELDS = ("status", "message", "subject_id", "model_variant")
+
+
+def check_fit_doc(doc: Any) -> str | None:
+    """Why ``doc`` is not a stored fit document, or None if it is one.
+
+    Checked: a JSON object with :data:`FIT_DOC_FIELDS`, a known status (:data:`STATUSES`), and
+    for a solved fit a solution that can be re-simulated: ``model``, ``params`` and ``apex``
+    that parse (:class:`ModelConfig`, :class:`Params`, :class:`ApexState`) and ``outputs``."""
+    if not isinstance(doc, dict):
+        return f"not a JSON object (a {type(doc).__name__})"
+    missing = [k for k in FIT_DOC_FIELDS if k not in doc]
+    if missing:
+        return f"field(s) {missing} missing"
+    if doc["status"] not in STATUSES:
+        return f"status {doc['status']!r} is not one of {list(STATUSES)}"
+    if doc["status"] != "solved":
+        return None
+    for key in ("model", "params", "apex", "outputs"):
+        if not isinstance(doc.get(key), dict):
+            return f"a solved fit without {key!r}"
+    try:
+        config = ModelConfig.from_dict(doc["model"])
+        Params.from_dict(doc["params"], config.legs, symmetric=config.symmetric)
+        ApexState.from_dict(doc["apex"], config.legs)
+    except (ValueError, TypeError) as exc:
+        return f"its solution does not parse ({exc})"
+    return None
 
 
 def load_store(directory: str | Path, subjects: Sequence[str] | None = None) -> list[StoredFit]:
@@ -453,18 +637,22 @@ def load_store(directory: str | Path, subjects: Sequence[str] | None = None) -> 
             sid = _text((data.get("subject") or {}).get("id") or data.get("subject_id")) or sid
             model = _text(data.get("model_variant")) or model
         row = rows.pop((sid, model), None)
-        status = _text((data or {}).get("status")) or _text((row or {}).get("status")) or "unreadable"
-        reason = _text((row or {}).get("reason"))
+        # an unreadable or invalid JSON is never a solved fit, whatever results.csv says
+        status = _text(data.get("status")) if data is not None else "unreadable"
+        reason = err or _text((row or {}).get("reason"))
         if not reason and status != "solved":
-            reason = err or _text((data or {}).get("message"))
+            reason = _text((data or {}).get("message"))
         f = StoredFit(sid, model, status, reason, path, data, row)
         if err and err not in reason:
             f.notes.append(err)
         fits[(sid, model)] = f
     for (sid, model), row in rows.items():
-        fits[(sid, model)] = StoredFit(sid, model, _text(row.get("status")) or "unknown",
-                                       _text(row.get("reason")), None, None, row,
-                                       ["no fit JSON in the store (results.csv row only)"])
+        # a row without its JSON has no solution to show: never counted as solved
+        status = _text(row.get("status")) or "unknown"
+        why = "no fit JSON in the store (results.csv row only)"
+        fits[(sid, model)] = StoredFit(sid, model, "unreadable" if status == "solved" else status,
+                                       f"{why}; results.csv says {status}" if status == "solved"
+                                       else _text(row.get("reason")), None, None, row, [why])
     if not fits:
         raise StoreError(f"store directory {str(d)!r} has no fits (no {d / 'fits'}/*.json and no "
                          f"rows in {d / 'results.csv'})")
@@ -478,27 +666,3 @@ def load_store(directory: str | Path, subjects: Sequence[str] | None = None) -> 
                              f"it has {sorted(known)}")
         out = [f for f in out if f.subject_id in wanted]
     return out
-
-
-def resimulate(fit: Mapping[str, Any], method: str = "rk") -> Gait:
-    """Simulate one stride (two steps) of a stored fit from its model, parameters and apex.
-
-    Parameters
-    ----------
-    fit : dict
-        ``FitResult.to_dict()`` (needs ``model``, ``params``, ``apex``; non-dimensional).
-    method : {"rk", "dop853"}
-        Integrator of :func:`slipfit.models.simulate.simulate`.
-
-    Raises
-    ------
-    ValueError
-        The fit has no solution or its fields are invalid.
-    """
-    if fit.get("params") is None or fit.get("apex") is None or fit.get("model") is None:
-        raise ValueError(f"fit {fit.get('subject_id')!r} (status {fit.get('status')!r}) has no "
-                         f"solution to simulate")
-    config = ModelConfig.from_dict(fit["model"])
-    params = Params.from_dict(fit["params"], config.legs, symmetric=config.symmetric)
-    apex = ApexState.from_dict(fit["apex"], config.legs)
-    return simulate(config, params, apex, 2, method=method)

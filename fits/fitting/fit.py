@@ -43,6 +43,9 @@ warm : FitResult
     A previous fit of the same structure whose trajectory seeds the first start.
 identifiability : bool
     Compute the identifiability of the free parameters (default True).
+progress : callable
+    Called with each start's record as it finishes (e.g. a progress bar); not part of the
+    fit's configuration.
 """
 from __future__ import annotations
 
@@ -127,7 +130,7 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
         base = warm.best
     records = run_multistart(problem, objective, free, params, n_starts=cfg.starts, seed=cfg.seed,
                              method=cfg.start_method, base=base, fallback=cfg.fallback,
-                             gait_default=cfg.apex_speed)
+                             gait_default=cfg.apex_speed, progress=options.get("progress"))
     solved = [r for r in records if r.status == Status.SOLVED]
     notes = list(objective.dropped)
     if not solved:

@@ -24,7 +24,7 @@ import math
 import time
 import warnings
 from dataclasses import dataclass, field, replace
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from scipy.stats import qmc
@@ -234,8 +234,10 @@ def distinct_optima(records: Sequence[StartRecord], free: Sequence[FreeVar], rel
 
 def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Params, *, n_starts: int = 8,
                    seed: int = 0, method: str = "sobol", base=None, fallback: bool = False,
-                   gait_default: float | None = None) -> list[StartRecord]:
-    """Every start of a fit, in order (deterministic for a given seed).
+                   gait_default: float | None = None,
+                   progress: Callable[[StartRecord], Any] | None = None) -> list[StartRecord]:
+    """Every start of a fit, in order (deterministic for a given seed); ``progress`` (optional) is
+    called with each start's record as it finishes.
 
     Without ``base`` (a solved fit of the same structure), start 0 is the template gait of
     :mod:`slipfit.fits.fitting.startgait` continued to the subject's data (if that fails: the given start
@@ -268,12 +270,16 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
                 best, best_obj = rec.result, rec.objective
             rows = rows[1:]  # the given start values were start 0: not again
         records.append(rec)
+        if progress is not None:
+            progress(rec)
     seed_of = _exploration_base(problem, best)
     for row in rows:
         i = len(records)
         rec = solve_start(problem, objective, free, row, base_params, base=seed_of, fallback=fallback,
                           index=i, gait_default=gait_default, best_objective=best_obj)
         records.append(rec)
+        if progress is not None:
+            progress(rec)
         if rec.status == Status.SOLVED and rec.objective < best_obj:
             best, best_obj = rec.result, rec.objective
             seed_of = _exploration_base(problem, best)

@@ -28,6 +28,7 @@ from typing import Any, Mapping
 from slipfit.models.case import validate_free
 from slipfit.models.laws import fit_default_model, walking_box
 from slipfit.models.params import ModelConfig
+from slipfit.models.schema import validate
 
 from ..subjects.subject import Subject
 
@@ -43,7 +44,9 @@ FIT_REGULARISATION = 1e-6
 
 _OPTION_NAMES = ("model", "free", "params", "apex_speed", "apex_speed_mps", "weights", "targets",
                  "starts", "seed", "start_method", "start_box", "apex_speed_bounds",
-                 "solve_options", "warm", "identifiability", "fallback")
+                 "solve_options", "warm", "identifiability", "fallback", "progress")
+#: The option names (read by the schema generator, slipfit.schemagen).
+OPTION_NAMES = _OPTION_NAMES
 
 #: Solve settings of a fit (overridable by ``solve_options``): a mesh fine enough that the
 #: re-simulation check rarely asks for a refinement, and an IPOPT iteration cap so that a start
@@ -197,6 +200,7 @@ class FitConfig:
 def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
     """The :class:`FitConfig` of a fit of ``subject`` with ``options`` (ValueError naming a bad
     option or value)."""
+    validate(options, "fit_options")  # types, shapes, names (slipfit/schemas/fit_options.schema.json)
     unknown = set(options) - set(_OPTION_NAMES)
     if unknown:
         raise ValueError(f"unknown fit option(s) {sorted(unknown)}; known: {list(_OPTION_NAMES)}")

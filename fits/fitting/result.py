@@ -22,6 +22,7 @@ from .metrics import (SPATIOTEMPORAL_OUTPUTS, adjusted_r2, err_sim_summary, erro
 from .multistart import free_values
 from .objective import FitObjective
 from .options import FitConfig
+from .quality import quality_warnings
 
 def param_si(name: str) -> tuple[str, Any]:
     """``(SI unit, conversion(value, scale))`` of parameter ``name``, from its ParamSpec's unit
@@ -218,7 +219,9 @@ class FitResult:
             "at_bounds": self.at_bounds(),
             "error_explanation": self.explain_errors(),
             "fit_notes": list(self.notes),
+            "input_warnings": list(self.subject.warnings),
         })
+        out["quality_warnings"] = quality_warnings(out, self.gait)
         if self.best is not None:
             out["solver"]["wall_s_fit"] = self.wall_s
         return out

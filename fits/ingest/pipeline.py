@@ -21,6 +21,7 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
+from slipfit.models import plausibility
 from slipfit.models.jsonio import write_json
 
 from . import regressions as rg
@@ -76,6 +77,8 @@ def ingest(files: Iterable, mass_kg: float, *, belt_speed: float | None = None,
     tf = TrialFiles.sort(files)
     if not (isinstance(mass_kg, (int, float)) and not isinstance(mass_kg, bool) and mass_kg > 0):
         raise ValueError(f"mass_kg must be a positive number of kg, got {mass_kg!r}")
+    if belt_speed is not None:
+        plausibility.raise_errors(plausibility.check_belt_speed(belt_speed, "belt_speed"))
     notes: list[str] = []
     settings = {"threshold_n": threshold_n,
                 "off_threshold_n": 0.5 * threshold_n if off_threshold_n is None else off_threshold_n,
@@ -103,6 +106,10 @@ def ingest(files: Iterable, mass_kg: float, *, belt_speed: float | None = None,
                                     leg_length_m=leg_length_m, height_m=height_m, heel_m=heel_m,
                                     leg_length_source=leg_length_source, notes=notes,
                                     settings=settings)
+    # the ranges of walking (a treadmill recording without its belt speed, steps no walker has)
+    subject["provenance"]["warnings"] += [f"[{w['code']}] {w['message']}" for w in
+                                          plausibility.raise_errors(
+                                              plausibility.check_recording(subject, belt_speed))]
     return (subject, analyses) if return_analyses else subject
 
 

@@ -40,7 +40,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from ..cohort.store import StoredFit, StoreError, load_store, read_fit_json, safe_name
+from ..cohort.store import StoredFit, StoreError, load_store, read_json_object, safe_name
 from ..fitting.metrics import GOOD_ERROR_PCT, median_and_share
 from .render import Block, render_html, render_markdown
 from .tables import (error_summary, error_table, event_mismatch, flatten, model_curves,
@@ -193,7 +193,7 @@ class Report:
 
 
 def _read_json_optional(path: Path) -> tuple[Any, str | None]:
-    return read_fit_json(path) if path.is_file() else (None, None)
+    return read_json_object(path) if path.is_file() else (None, None)
 
 
 def _fit_row(f: StoredFit, table: pd.DataFrame, figs: SubjectFigures | None,

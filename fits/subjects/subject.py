@@ -34,6 +34,14 @@ Spread
     number of stances averaged.
 
 The object never aliases or alters what the caller passed: every mutable input is deep-copied.
+
+Validation: :meth:`Subject.from_dict` checks types, shapes and names against the shipped JSON
+Schema (``slipfit/schemas/subject.schema.json``); every construction checks values (positive,
+finite, increasing curves, known legs) and the ranges of walking
+(:mod:`slipfit.models.plausibility`: Froude number of the walking speed, steps against the leg
+length, times on one foot against the speed, GRF against body weight).  An impossible value is
+a ValueError naming the field and value; an unusual one a named warning in
+:attr:`Subject.warnings` (``[{"code", "field", "message"}]``), reported with every fit.
 """
 from __future__ import annotations
 
@@ -47,6 +55,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from slipfit.models import plausibility
+from slipfit.models.schema import validate
 from slipfit.models.units import Scale
 
 from .targets import (CURVE_AXES, CURVE_FIELDS, GRF_UNITS, NONNEGATIVE_TARGETS, PERCENT_TARGETS,
@@ -101,6 +111,20 @@ def _float_list(values: Any, where: str) -> list[float]:
     return out
 
 
+def _param_cell(key: str, value: Any) -> Any:
+    """A ``params.<name>`` cell: a number, or JSON text of a per-leg value."""
+    if not isinstance(value, str):
+        return value
+    try:
+        return float(value)
+    except ValueError:
+        pass
+    try:
+        return json.loads(value)
+    except ValueError:
+        raise ValueError(f"column {key}: {value!r} is neither a number nor JSON text") from None
+
+
 @dataclass
 class Subject:
     """One subject: scale, legs, SI targets, optional curves and CASE fragments.
@@ -122,6 +146,9 @@ class Subject:
     params: dict[str, Any] | None = None
     free: list[str] | None = None
     provenance: dict[str, Any] | None = None
+    #: Named plausibility warnings of the data (set by the validation; not part of the input).
+    warnings: list[dict[str, str]] = field(default_factory=list, init=False, repr=False,
+                                           compare=False)
 
     # ------------------------------------------------------------------ validation
     def __post_init__(self) -> None:
@@ -155,6 +182,17 @@ class Subject:
             self.free = list(self.free)
         if self.provenance is not None and not isinstance(self.provenance, dict):
             raise ValueError(f"provenance must be an object, got {self.provenance!r}")
+        self.warnings = plausibility.raise_errors(self._plausibility())
+
+    def _plausibility(self) -> list:
+        """Findings of :mod:`slipfit.models.plausibility` on the scale, targets and curves."""
+        out = plausibility.check_scale(self.mass_kg, self.leg_length_m)
+        out += plausibility.check_subject_targets(
+            self.targets, mass_kg=self.mass_kg, leg_length_m=self.leg_length_m,
+            speed_mps=self.speed_mps, legs=self.legs)
+        for leg, curve in (self.grf or {}).items():
+            out += plausibility.check_grf_curve(curve, self.mass_kg, f"grf.{leg}")
+        return out
 
     def _check_legs(self) -> None:
         legs = self.legs
@@ -307,13 +345,7 @@ class Subject:
     @classmethod
     def from_dict(cls, raw: Mapping[str, Any]) -> "Subject":
         """Validate a subject dict (SPEC section 9); the dict is not altered."""
-        if not isinstance(raw, Mapping):
-            raise ValueError(f"a subject must be an object, got {type(raw).__name__}")
-        unknown = set(raw) - set(_FIELDS)
-        if unknown:
-            raise ValueError(f"unknown subject field(s) {sorted(unknown)}; known: {list(_FIELDS)}")
-        if "mass_kg" not in raw or raw["mass_kg"] is None:
-            raise ValueError("mass_kg is missing (the subject's body mass in kg)")
+        validate(raw, "subject")
         kwargs = copy.deepcopy(dict(raw))
         return cls(**kwargs)
 
@@ -399,6 +431,16 @@ class Subject:
         def plain(v: Any) -> Any:
             return v.item() if isinstance(v, np.generic) else v
 
+        def number(key: str, v: Any) -> Any:
+            # a column with one bad cell is read as text in every row: convert cell by cell, so
+            # the error names the cell that is bad, not the first row
+            if isinstance(v, str):
+                try:
+                    return float(v)
+                except ValueError:
+                    raise ValueError(f"column {key}: {v!r} is not a number") from None
+            return v
+
         raw: dict[str, Any] = {}
         targets: dict[str, Any] = {}
         spread: dict[str, Any] = {}
@@ -410,6 +452,10 @@ class Subject:
             if absent(value):
                 continue
             key = str(key)
+            if key.split(".")[0] in ("target", "spread") or (key.startswith("params.")
+                                                              and key.count(".") == 2) \
+                    or key in ("mass_kg", "leg_length_m", "speed_mps"):
+                value = number(key, value)
             if key.split(".")[0] in ("target", "spread", "source"):
                 kind = key.split(".")[0]
                 dest = {"target": targets, "spread": spread, "source": sources}[kind]
@@ -425,7 +471,7 @@ class Subject:
             elif key.startswith("params."):
                 parts = key.split(".")
                 if len(parts) == 2:
-                    params[parts[1]] = json.loads(value) if isinstance(value, str) else value
+                    params[parts[1]] = _param_cell(key, value)
                 elif len(parts) == 3:
                     params.setdefault(parts[1], {})[parts[2]] = value
                 else:
@@ -433,7 +479,10 @@ class Subject:
             elif key == "legs":
                 raw["legs"] = value.split(",") if isinstance(value, str) else list(value)
             elif key in ("model", "free", "grf", "power", "provenance"):
-                raw[key] = json.loads(value) if isinstance(value, str) else value
+                try:
+                    raw[key] = json.loads(value) if isinstance(value, str) else value
+                except ValueError as exc:
+                    raise ValueError(f"column {key}: not JSON text ({exc})") from None
             elif key in ("id", "mass_kg", "leg_length_m", "speed_mps"):
                 raw[key] = value
             else:

@@ -1,0 +1,437 @@
+"""Physical ranges of human walking, and the checks of inputs and fitted gaits against them.
+
+Every range the package judges data or results by is a :class:`Range` here, with the reason or
+source of its numbers; nothing else in the package writes these numbers.  A value beyond a
+range's ``error`` limits is impossible for walking (or certainly a unit or sign mistake) and is
+refused as invalid input; beyond its ``warn`` limits it is unusual and is reported as a named
+warning (:class:`Finding` with a ``code``) in the result.
+
+Checks
+------
+:func:`check_scale`          body mass and leg length (a CASE's ``subject``, a SUBJECT);
+                             :func:`check_body_mass`, :func:`check_leg_length` one each
+:func:`check_walking_speed`  walking speed against the leg length (Froude number)
+:func:`check_step_length`    step length against the leg length
+:func:`check_stance_travel`  a stance, single support or step time against speed and leg length
+:func:`check_grf_curve`      a GRF curve against body weight (sign, size, N vs BW confusion)
+:func:`check_peak_force`     a peak vertical force target against body weight
+:func:`check_belt_speed`     a treadmill belt speed (sign, size)
+:func:`check_cop_travel`     a recording's COP travel and step lengths (a treadmill recording
+                             read without its belt speed)
+:func:`check_recording`      all of the above on an ingested recording
+:func:`check_subject_targets` a subject's targets (speed, steps, times, peak force)
+
+:func:`raise_errors` raises the first error as one line (:class:`PlausibilityError`, a
+ValueError) and returns the warnings as ``[{"code", "field", "message"}]``.
+
+Notation: l0 leg length (m), g = 9.81 m/s^2, BW = body weight m g (N), Fr = v^2 / (g l0).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Iterable, Sequence
+
+import numpy as np
+
+from .schema import InputError
+from .units import G
+
+
+@dataclass(frozen=True)
+class Range:
+    """A physical range: ``error_*`` limits (impossible, refused) and ``warn_*`` limits (unusual).
+
+    Attributes
+    ----------
+    name : str
+        Short name (the warning codes are derived from it).
+    unit : str
+        Unit of the limits.
+    error_below, warn_below, warn_above, error_above : float or None
+        The limits (None: no limit on that side).
+    source : str
+        Where the numbers come from.
+    """
+
+    name: str
+    unit: str
+    error_below: float | None
+    warn_below: float | None
+    warn_above: float | None
+    error_above: float | None
+    source: str
+
+    def level(self, value: float) -> str | None:
+        """``"error"``, ``"warning"`` or None for ``value``."""
+        if (self.error_below is not None and value < self.error_below) or (
+                self.error_above is not None and value > self.error_above):
+            return "error"
+        if (self.warn_below is not None and value < self.warn_below) or (
+                self.warn_above is not None and value > self.warn_above):
+            return "warning"
+        return None
+
+    def bounds(self, level: str) -> str:
+        """The limits of ``level`` ("error" or "warning") in words."""
+        lo, hi = ((self.error_below, self.error_above) if level == "error"
+                  else (self.warn_below, self.warn_above))
+        u = f" {self.unit}" if self.unit else ""
+        if lo is not None and hi is not None:
+            return f"{lo:.3g}-{hi:.3g}{u}"
+        return f"<= {hi:.3g}{u}" if hi is not None else f">= {lo:.3g}{u}"
+
+
+#: Length of the foot per leg length (the COP's travel under one foot).  A human foot is 0.152
+#: of body height, the leg (hip to floor) 0.530 (Winter 2009, Biomechanics and Motor Control of
+#: Human Movement, segment lengths): 0.29 l0, rounded to 0.3 l0.
+FOOT_LENGTH = 0.3
+
+LEG_LENGTH_M = Range(
+    "leg_length", "m", 0.25, 0.6, 1.2, 1.5,
+    "leg length (greater trochanter to floor) is 0.53 x body height (Winter 2009); people who "
+    "walk are ~0.5-2.5 m tall (0.25-1.3 m legs, 1.5 m as the upper error limit), adults "
+    "1.5-2.1 m (warnings outside 0.6-1.2 m)")
+BODY_MASS_KG = Range(
+    "body_mass", "kg", 5.0, 30.0, 200.0, 400.0,
+    "a toddler who walks weighs ~10 kg; adults outside 30-200 kg are rare (warning); outside "
+    "5-400 kg the number is not a human body mass (likely a unit mistake, e.g. lb or g)")
+FROUDE = Range(
+    "froude", "", None, None, 0.5, 1.0,
+    "walking as an inverted pendulum needs the centripetal acceleration v^2/l0 at mid-stance "
+    "below g, so Fr = v^2/(g l0) < 1 (Alexander 1989, Physiol. Rev. 69:1199); humans change to "
+    "running at Fr ~ 0.5 (Alexander 1989; Kram, Domingo & Ferris 1997, J. Exp. Biol. 200:821)")
+STEP_LENGTH_L0 = Range(
+    "step_length", "l0", None, None, 1.5, 2.0 + FOOT_LENGTH,
+    "at the leading leg's touchdown the trailing leg is still on the ground, so the two COPs "
+    "are at most 2 l0 apart; the heel-to-heel step adds the trailing foot's COP travel (at most "
+    "a foot, FOOT_LENGTH); steps above 1.5 l0 exceed the stride-length relation lambda = "
+    "2.3 Fr^0.3 (Alexander 1989) even at Fr = 1")
+STANCE_TRAVEL_L0 = Range(
+    "stance_travel", "l0", None, None, 2.0, 3.0,
+    "while a leg is on the ground the COM moves at most the leg's reach, 2 l0, plus the foot's "
+    "COP travel; the stride-mean speed times a stance (or single support, or step) time "
+    "estimates that distance, allowed 50 % over 2 l0 for speed changes within the stride "
+    "before it is refused")
+PEAK_FY_BW = Range(
+    "peak_fy", "BW", 0.0, 0.5, 1.6, 3.0,
+    "walking vertical GRF peaks at 1.0-1.3 BW per leg (Winter 2009; Chien et al., the thesis' heeled-gait data), "
+    "running at 2-3 BW (Cavanagh & Lafortune 1980, J. Biomech. 13:397); a stance peak below "
+    "0.5 BW leaves the leg unloaded, above 3 BW it is not walking; at or below 0 the ground "
+    "would pull")
+PEAK_FX_BW = Range(
+    "peak_fx", "BW", None, None, 0.5, 1.5,
+    "walking fore-aft GRF peaks at 0.15-0.3 BW (Winter 2009); above 1.5 BW it is not walking")
+BELT_SPEED_MPS = Range(
+    "belt_speed", "m/s", 0.0, 0.05, None, math.sqrt(G * LEG_LENGTH_M.error_above),
+    "a treadmill belt runs backwards under a forward walker at the walking speed: a positive "
+    "number; above sqrt(g x 1.5 m) = 3.8 m/s no human leg can walk (Fr > 1, see FROUDE); "
+    "below 0.05 m/s it is hardly moving")
+COP_TRAVEL_M = Range(
+    "cop_travel", "m", -0.05, 0.0, None, None,
+    "under a foot on the ground the COP moves from heel to toe, forwards (Perry & Burnfield "
+    "2010, Gait Analysis); backwards travel beyond 5 cm is the belt of a treadmill moving the "
+    "foot (a recording read without its belt speed), or a sign error")
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One result of a check: an error (refused) or a named warning."""
+
+    code: str
+    level: str
+    field: str
+    message: str
+
+    def to_dict(self) -> dict[str, str]:
+        return {"code": self.code, "field": self.field, "message": self.message}
+
+
+class PlausibilityError(InputError):
+    """Input no walking gait can have (a ValueError with one line naming the field and value)."""
+
+    def __init__(self, finding: Finding, more: int = 0) -> None:
+        super().__init__(finding.message + (f" (and {more} more problem(s))" if more else ""),
+                         finding.field)
+        self.finding = finding
+
+
+def raise_errors(findings: Iterable[Finding]) -> list[dict[str, str]]:
+    """Raise the first error of ``findings`` (:class:`PlausibilityError`); return the warnings
+    as ``[{"code", "field", "message"}]``."""
+    findings = list(findings)
+    errors = [f for f in findings if f.level == "error"]
+    if errors:
+        raise PlausibilityError(errors[0], len(errors) - 1)
+    return [f.to_dict() for f in findings if f.level == "warning"]
+
+
+def _judge(rng: Range, value: float, field: str, what: str, detail: str = "") -> list[Finding]:
+    level = rng.level(value)
+    if level is None:
+        return []
+    limits = rng.bounds(level)
+    verdict = ("no walking gait can have it" if level == "error" else "unusual for walking")
+    code = f"{rng.name}_{'range' if level == 'error' else 'unusual'}"
+    return [Finding(code, level, field,
+                    f"{what}{detail}: outside {limits} ({verdict}; see slipfit.models.plausibility."
+                    f"{_const_name(rng)})")]
+
+
+def _const_name(rng: Range) -> str:
+    for name, value in globals().items():
+        if value is rng:
+            return name
+    return rng.name  # pragma: no cover
+
+
+def _where(prefix: str, name: str) -> str:
+    return f"{prefix}.{name}" if prefix else name
+
+
+# ---------------------------------------------------------------------------------- checks
+def check_body_mass(mass_kg: float, field: str = "mass_kg") -> list[Finding]:
+    """A body mass (kg) against :data:`BODY_MASS_KG`."""
+    return _judge(BODY_MASS_KG, mass_kg, field, f"{field} = {mass_kg:g} kg")
+
+
+def check_leg_length(leg_length_m: float, field: str = "leg_length_m") -> list[Finding]:
+    """A leg length (m) against :data:`LEG_LENGTH_M`."""
+    return _judge(LEG_LENGTH_M, leg_length_m, field, f"{field} = {leg_length_m:g} m")
+
+
+def check_scale(mass_kg: float, leg_length_m: float, prefix: str = "") -> list[Finding]:
+    """Body mass (kg) and leg length (m) against :data:`BODY_MASS_KG` and :data:`LEG_LENGTH_M`."""
+    return (check_body_mass(mass_kg, _where(prefix, "mass_kg"))
+            + check_leg_length(leg_length_m, _where(prefix, "leg_length_m")))
+
+
+def froude(speed_mps: float, leg_length_m: float) -> float:
+    """Froude number v^2 / (g l0)."""
+    return speed_mps ** 2 / (G * leg_length_m)
+
+
+def check_walking_speed(speed_mps: float, leg_length_m: float, field: str = "speed_mps") -> list[Finding]:
+    """A walking speed (m/s) against :data:`FROUDE` with the leg length (m)."""
+    if speed_mps <= 0:
+        return [Finding("speed_sign", "error", field,
+                        f"{field} = {speed_mps:g} m/s: a walking speed is positive (forward)")]
+    fr = froude(speed_mps, leg_length_m)
+    return _judge(FROUDE, fr, field, f"{field} = {speed_mps:g} m/s",
+                  f" is Froude number v^2/(g l0) = {fr:.3g} with l0 = {leg_length_m:g} m")
+
+
+def check_step_length(step_m: float, leg_length_m: float, field: str) -> list[Finding]:
+    """A step length (m) against :data:`STEP_LENGTH_L0` (per leg length)."""
+    r = step_m / leg_length_m
+    return _judge(STEP_LENGTH_L0, r, field, f"{field} = {step_m:g} m",
+                  f" is {r:.3g} leg lengths (l0 = {leg_length_m:g} m)")
+
+
+def check_stance_travel(time_s: float, speed_mps: float, leg_length_m: float, field: str) -> list[Finding]:
+    """A time on one foot (stance, single support) or a step time (s) against
+    :data:`STANCE_TRAVEL_L0`: the COM's travel at the walking speed in that time."""
+    d = time_s * speed_mps / leg_length_m
+    return _judge(STANCE_TRAVEL_L0, d, field, f"{field} = {time_s:g} s",
+                  f" at the walking speed {speed_mps:g} m/s carries the COM {d:.3g} leg lengths "
+                  f"(l0 = {leg_length_m:g} m)")
+
+
+def check_peak_force(peak_n: float, mass_kg: float, field: str, component: str = "fy") -> list[Finding]:
+    """A peak force (N) of one stance against :data:`PEAK_FY_BW` (or :data:`PEAK_FX_BW`)."""
+    bw = peak_n / (mass_kg * G)
+    rng = PEAK_FY_BW if component == "fy" else PEAK_FX_BW
+    return _judge(rng, bw, field, f"{field} peaks at {peak_n:.4g} N", f" = {bw:.3g} body weights "
+                  f"for {mass_kg:g} kg")
+
+
+def check_grf_curve(curve: dict[str, Any], mass_kg: float, field: str) -> list[Finding]:
+    """A subject's GRF curve of one stance (``t``, ``fx``/``fy``, ``unit`` "N" or "BW").
+
+    Errors: a vertical force that is never positive (the ground only pushes: a sign flip, or
+    the force on the plate instead of on the body), peaks no walking stance has
+    (:data:`PEAK_FY_BW`, :data:`PEAK_FX_BW`), with the unit named when the numbers fit the
+    other unit (a curve labelled BW whose values are newtons, or the reverse)."""
+    out: list[Finding] = []
+    unit = curve.get("unit")
+    bw_n = mass_kg * G
+    for comp in ("fy", "fx"):
+        vals = curve.get(comp)
+        if vals is None or len(vals) == 0:
+            continue
+        v = np.asarray(vals, dtype=float)
+        where = f"{field}.{comp}"
+        to_bw = 1.0 if unit == "BW" else 1.0 / bw_n
+        peak = float(np.max(v) if comp == "fy" else np.max(np.abs(v)))
+        peak_bw = peak * to_bw
+        if comp == "fy" and peak <= 0:
+            out.append(Finding("grf_sign", "error", where,
+                               f"{where}: the vertical force is never positive (max {peak:.4g} "
+                               f"{unit}); the ground only pushes: is the sign flipped (the force "
+                               f"on the plate, not on the body)?"))
+            continue
+        rng = PEAK_FY_BW if comp == "fy" else PEAK_FX_BW
+        level = rng.level(peak_bw)
+        if level is None:
+            continue
+        other = None
+        if unit == "BW" and rng.level(peak / bw_n) is None:
+            other = (f"the values look like newtons ({peak:.4g} N = {peak / bw_n:.3g} BW for "
+                     f"{mass_kg:g} kg): give unit \"N\"")
+        elif unit == "N" and rng.level(peak) is None:
+            other = f"the values look like body weights ({peak:.4g}): give unit \"BW\""
+        if other:
+            out.append(Finding("grf_unit", "error", where,
+                               f"{where} is labelled {unit!r} but peaks at {peak:.4g} {unit} = "
+                               f"{peak_bw:.3g} body weights; {other}"))
+        else:
+            out += _judge(rng, peak_bw, where, f"{where} peaks at {peak:.4g} {unit}",
+                          f" = {peak_bw:.3g} body weights for {mass_kg:g} kg")
+    return out
+
+
+def check_belt_speed(belt_speed_mps: float, field: str = "belt_speed") -> list[Finding]:
+    """A treadmill belt speed (m/s) against :data:`BELT_SPEED_MPS`."""
+    if not math.isfinite(belt_speed_mps):
+        return [Finding("belt_speed_range", "error", field,
+                        f"{field} = {belt_speed_mps!r} must be a finite number of m/s")]
+    if belt_speed_mps < 0:
+        return [Finding("belt_speed_sign", "error", field,
+                        f"{field} = {belt_speed_mps:g} m/s: give the belt's speed as a positive "
+                        f"number (it runs backwards under a walker facing forwards; see "
+                        f"slipfit.models.plausibility.BELT_SPEED_MPS)")]
+    return _judge(BELT_SPEED_MPS, belt_speed_mps, field, f"{field} = {belt_speed_mps:g} m/s")
+
+
+def check_cop_travel(cop_displacement_m: dict[str, float], step_length_m: dict[str, float],
+                     leg_length_m: float, belt_speed_mps: float | None,
+                     field: str = "targets.cop_displacement") -> list[Finding]:
+    """A recording's mean COP travel per stance and its step lengths (m), per leg.
+
+    COP travel backwards beyond :data:`COP_TRAVEL_M` under a foot, or steps shorter than 0.1 l0,
+    without a belt speed: an error (a treadmill recording read as overground: give the belt
+    speed).  With a belt speed, backwards travel is a warning (the belt speed may be too low)."""
+    back = {leg: v for leg, v in cop_displacement_m.items()
+            if v is not None and COP_TRAVEL_M.level(v) is not None}
+    back_err = {leg: v for leg, v in back.items() if COP_TRAVEL_M.level(v) == "error"}
+    short = {leg: v for leg, v in step_length_m.items() if v is not None and v < 0.1 * leg_length_m}
+    text_c = ", ".join(f"{leg} {v:+.3g} m" for leg, v in back.items())
+    text_s = ", ".join(f"{leg} {v:+.3g} m" for leg, v in short.items())
+    if not belt_speed_mps:
+        if back_err or short:
+            what = []
+            if back_err:
+                what.append(f"the COP travels backwards under the feet ({text_c} per stance)")
+            if short:
+                what.append(f"the steps are shorter than 0.1 leg lengths (step_length {text_s})")
+            return [Finding("treadmill_without_belt_speed", "error",
+                            field if back_err else "targets.step_length",
+                            " and ".join(what) + ": a treadmill recording read without its belt "
+                            "speed? give the belt speed (slipfit ingest --belt-speed M/S)")]
+        if back:
+            return [Finding("cop_backwards", "warning", field,
+                            f"the COP travels backwards under the foot ({text_c} per stance)")]
+        return []
+    out = []
+    if back:
+        out.append(Finding("cop_backwards", "warning", field,
+                           f"with the belt speed {belt_speed_mps:g} m/s the COP still travels "
+                           f"backwards under the foot ({text_c} per stance): is the belt speed "
+                           f"right?"))
+    if short:
+        out.append(Finding("short_steps", "error", "targets.step_length",
+                            f"step_length {text_s}: shorter than 0.1 leg lengths with the belt "
+                            f"speed {belt_speed_mps:g} m/s: is the belt speed right?"))
+    return out
+
+
+def check_recording(subject: dict[str, Any], belt_speed_mps: float | None) -> list[Finding]:
+    """An ingested recording (a subject dict of :func:`slipfit.fits.ingest.pipeline.ingest`):
+    the belt speed, the COP travel and steps of a treadmill recording read without its belt
+    speed (:func:`check_cop_travel`), then the scale, walking speed and steps."""
+    out = check_belt_speed(belt_speed_mps) if belt_speed_mps is not None else []
+    tg = subject.get("targets") or {}
+    l0 = float(subject["leg_length_m"])
+    out += check_cop_travel(tg.get("cop_displacement") or {}, tg.get("step_length") or {}, l0,
+                            belt_speed_mps)
+    if any(f.level == "error" for f in out):
+        return out
+    out += check_scale(float(subject["mass_kg"]), l0)
+    speed = subject.get("speed_mps")
+    if isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0:
+        out += check_walking_speed(float(speed), l0)
+    for leg, v in (tg.get("step_length") or {}).items():
+        if isinstance(v, (int, float)) and math.isfinite(v):
+            out += check_step_length(float(v), l0, f"targets.step_length.{leg}")
+    return out
+
+
+def check_subject_targets(targets: dict[str, Any], *, mass_kg: float, leg_length_m: float,
+                          speed_mps: float | None, legs: Sequence[str]) -> list[Finding]:
+    """The SI targets of a subject (SPEC section 9) against the ranges of walking: the walking
+    speed (Froude), step lengths, times on one foot and steps at the walking speed, the peak
+    vertical force; and times that contradict each other (a phase longer than its stance)."""
+    out: list[Finding] = []
+
+    def per_leg(name: str) -> dict[str, float]:
+        v = targets.get(name)
+        return dict(v) if isinstance(v, dict) else {}
+
+    speed = speed_mps
+    speed_field = "speed_mps"
+    if speed is None and isinstance(targets.get("speed"), (int, float)):
+        speed, speed_field = float(targets["speed"]), "targets.speed"
+    if speed is None and isinstance(targets.get("stride_length"), (int, float)) \
+            and isinstance(targets.get("stride_time"), (int, float)) and targets["stride_time"] > 0:
+        speed, speed_field = targets["stride_length"] / targets["stride_time"], \
+            "targets.stride_length / targets.stride_time"
+    if speed is not None:
+        out += check_walking_speed(speed, leg_length_m, speed_field)
+    if isinstance(targets.get("speed"), (int, float)) and speed_field != "targets.speed":
+        out += check_walking_speed(float(targets["speed"]), leg_length_m, "targets.speed")
+    for leg, v in per_leg("step_length").items():
+        out += check_step_length(v, leg_length_m, f"targets.step_length.{leg}")
+    if isinstance(targets.get("stride_length"), (int, float)):
+        out += check_step_length(targets["stride_length"] / 2, leg_length_m, "targets.stride_length / 2")
+    if speed is not None and speed > 0:
+        for name in ("stance_time", "single_support", "step_time"):
+            for leg, v in per_leg(name).items():
+                out += check_stance_travel(v, speed, leg_length_m, f"targets.{name}.{leg}")
+        if isinstance(targets.get("stride_time"), (int, float)):
+            out += check_stance_travel(targets["stride_time"] / 2, speed, leg_length_m,
+                                       "targets.stride_time / 2")
+    for leg, v in per_leg("peak_fy").items():
+        out += check_peak_force(v, mass_kg, f"targets.peak_fy.{leg}")
+    stance = per_leg("stance_time")
+    for name in ("single_support", "double_support"):
+        for leg, v in per_leg(name).items():
+            for other, st in stance.items():
+                if name == "single_support" and other != leg:
+                    continue
+                if v >= st:
+                    out.append(Finding("phase_longer_than_stance", "error", f"targets.{name}.{leg}",
+                                       f"targets.{name}.{leg} = {v:g} s is not shorter than "
+                                       f"targets.stance_time.{other} = {st:g} s (a phase of a "
+                                       f"stance is part of it)"))
+    return out
+
+
+# ------------------------------------------------------------------------- fitted gaits
+#: Ranges a fitted gait is judged by (:mod:`slipfit.fits.fitting.quality`); non-dimensional.
+OWN_STANCE_FY_BW = Range(
+    "own_stance_fy", "BW", None, 0.3, None, None,
+    "in its own single support a walking leg carries the body: the vertical force dips to "
+    "0.6-0.8 BW at mid-stance (Winter 2009), never near 0; below 0.3 BW the leg is unloaded in "
+    "the stance it is meant to carry")
+COP_TRAVEL_L0 = Range(
+    "cop_travel", "l0", None, 0.0, FOOT_LENGTH, None,
+    "the COP moves forwards from heel to toe (Perry & Burnfield 2010) and stays under the foot: "
+    "0 <= p(LO) - p(TD) <= a foot length (FOOT_LENGTH)")
+TD_ANGLE_RAD = Range(
+    "td_angle", "rad", None, math.radians(1.0), math.radians(20.0), None,
+    "the thesis bounds the touchdown angle to 1-20 deg from the vertical (SPEC section 5); "
+    "Table 4.2 measures 0.04-0.30 rad in stroke survivors")
+COM_EXCURSION_L0 = Range(
+    "com_excursion", "l0", None, None, 0.15, None,
+    "the COM rises and falls 4-5 cm in a walking stride (Perry & Burnfield 2010), about "
+    "0.05 l0; above 0.15 l0 the model bounces as no walker does")

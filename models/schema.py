@@ -1,0 +1,254 @@
+"""Validation of the JSON inputs (CASE, SUBJECT, options) against the package's JSON Schemas.
+
+The schemas (JSON Schema draft 2020-12) are package data, published with the package as
+``slipfit/schemas/<name>.schema.json`` (:data:`SCHEMA_NAMES`); they say which fields exist,
+their types and shapes and the names the registries define (laws, parameters, outputs, units).
+They are generated from the registries by :mod:`slipfit.schemagen` (a test checks that the
+shipped files equal the generated ones).  Ranges and physics (parameter bounds, positive masses,
+plausible gaits) are checked in Python where they live (:class:`~slipfit.models.params.ParamSpec`,
+:mod:`slipfit.models.plausibility`), not in the schemas.
+
+:func:`validate` raises :class:`InputError` (a ValueError) with ONE line naming the field by its
+path (``params.k.MP``, ``subject.mass_kg``, ``free[0]``) and the value given, e.g.::
+
+    subject.mass_kg = 'abc' must be a number (got a string)
+    apex = 'high' must be an object {dx, y, vx, ...} (got a string)
+    CASE: unknown field 'options'; known: apex, apex_speed, energy, free, model, params, subject
+"""
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from importlib import resources
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+#: The schemas shipped with the package (``slipfit/schemas/<name>.schema.json``).
+SCHEMA_NAMES = ("case", "subject", "fit_options", "solve_options")
+
+#: What each schema's document is called in messages about its root.
+ROOT_NAMES = {"case": "CASE", "subject": "subject", "fit_options": "fit options",
+              "solve_options": "solve options"}
+
+#: Extra words for a few unknown fields users are known to try.
+UNKNOWN_FIELD_HINTS = {
+    ("case", "options"): "solve options are keyword arguments of slipfit.solve(case, **options); "
+                         "on the command line: --intervals",
+}
+
+
+class InputError(ValueError):
+    """Invalid input: a one-line message naming the field (``path``) and the value given.
+
+    Attributes
+    ----------
+    path : str
+        Dotted path of the field (``params.k.MP``); ``""`` for the document itself.
+    """
+
+    def __init__(self, message: str, path: str = "") -> None:
+        super().__init__(message)
+        self.path = path
+
+
+def schema_path(name: str):
+    """The shipped schema file ``slipfit/schemas/<name>.schema.json`` (an importlib resource)."""
+    if name not in SCHEMA_NAMES:
+        raise KeyError(f"no schema {name!r}; known: {list(SCHEMA_NAMES)}")
+    return resources.files("slipfit").joinpath("schemas", f"{name}.schema.json")
+
+
+@lru_cache(maxsize=None)
+def load_schema(name: str) -> dict[str, Any]:
+    """The shipped schema ``name`` (parsed once per process)."""
+    return json.loads(schema_path(name).read_text(encoding="utf-8"))
+
+
+@lru_cache(maxsize=None)
+def _validator(name: str):
+    import jsonschema
+
+    schema = load_schema(name)
+    cls = jsonschema.validators.validator_for(schema)
+    checker = cls.TYPE_CHECKER.redefine_many({
+        # the Python API takes tuples, NumPy arrays and any mapping where JSON has arrays/objects
+        "array": lambda _, v: isinstance(v, (list, tuple)) or (isinstance(v, np.ndarray) and v.ndim == 1),
+        "object": lambda _, v: isinstance(v, Mapping),
+        "number": lambda _, v: _is_number(v),
+        "integer": lambda _, v: _is_integer(v),
+        "string": lambda _, v: isinstance(v, str),
+    })
+    return jsonschema.validators.extend(cls, type_checker=checker)(schema)
+
+
+def _is_number(v: Any) -> bool:
+    if isinstance(v, (bool, np.bool_)):
+        return False
+    return isinstance(v, (int, float, np.integer, np.floating))
+
+
+def _is_integer(v: Any) -> bool:
+    if isinstance(v, (bool, np.bool_)):
+        return False
+    if isinstance(v, (int, np.integer)):
+        return True
+    return isinstance(v, (float, np.floating)) and float(v).is_integer()
+
+
+def validate(instance: Any, name: str, *, where: str = "") -> None:
+    """Check ``instance`` against schema ``name``; raise :class:`InputError` (one line) if invalid.
+
+    Parameters
+    ----------
+    instance : object
+        The document (a dict as parsed from JSON, or Python values: tuples, NumPy numbers).
+    name : str
+        One of :data:`SCHEMA_NAMES`.
+    where : str, optional
+        Path of the document inside a larger one (e.g. ``"solve_options"`` inside fit options);
+        prefixed to every path in the message.
+    """
+    errors = list(_validator(name).iter_errors(_plain(instance)))
+    if errors:
+        path, message = describe(min(errors, key=_order), name, where)
+        raise InputError(message, path)
+
+
+def _plain(v: Any) -> Any:
+    """``v`` with NumPy arrays as lists (so the validator walks their items)."""
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, Mapping):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return type(v)(_plain(x) for x in v) if isinstance(v, list) else tuple(_plain(x) for x in v)
+    return v
+
+
+def _order(err) -> tuple:
+    # the shallowest error first (its parent is what the user got wrong), then document order
+    return (len(err.absolute_path), [str(p) for p in err.absolute_path], str(err.validator))
+
+
+def format_path(parts: Sequence[Any]) -> str:
+    """``["params", "k", "MP"]`` -> ``params.k.MP``; list indices as ``[i]``."""
+    out = ""
+    for p in parts:
+        if isinstance(p, int):
+            out += f"[{p}]"
+        else:
+            out += ("." if out else "") + str(p)
+    return out
+
+
+def _json_type(v: Any) -> str:
+    if v is None:
+        return "null"
+    if isinstance(v, (bool, np.bool_)):
+        return "a boolean"
+    if _is_number(v):
+        return "a number"
+    if isinstance(v, str):
+        return "a string"
+    if isinstance(v, Mapping):
+        return "an object"
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return "a list"
+    return f"a {type(v).__name__}"
+
+
+def _short(v: Any, limit: int = 60) -> str:
+    text = repr(v)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _expected(schema: Mapping[str, Any]) -> str:
+    """What a schema node accepts, in words (its ``description`` first)."""
+    if "x-expected" in schema:
+        return schema["x-expected"]
+    t = schema.get("type")
+    words = {"number": "a number", "integer": "an integer", "string": "a string",
+             "boolean": "true or false", "object": "an object", "array": "a list", "null": "null"}
+    if isinstance(t, list):
+        return " or ".join(words.get(x, x) for x in t)
+    if t in words:
+        return words[t]
+    if "enum" in schema:
+        return "one of " + ", ".join(map(str, schema["enum"]))
+    return "valid"
+
+
+def describe(err, name: str, where: str = "") -> tuple[str, str]:
+    """``(path, one-line message)`` of a jsonschema error ``err`` in schema ``name`` (paths
+    prefixed with ``where``)."""
+    parts = list(err.absolute_path)
+    path = _join(where, format_path(parts))
+    value = err.instance
+    label = path or ROOT_NAMES[name]
+    kind = err.validator
+    got = f"{label} = {_short(value)}"
+    if kind in ("anyOf", "oneOf"):
+        # the branch of the value's own type says what is wrong inside it
+        for i, branch in enumerate(err.schema[kind]):
+            if _type_fits(value, branch.get("type")):
+                inner = [e for e in err.context if e.schema_path and e.schema_path[0] == i]
+                if inner:
+                    return describe(min(inner, key=_order), name, where)
+        return path, f"{got} must be {_expected(err.schema)} (got {_json_type(value)})"
+    if kind == "type":
+        return path, f"{got} must be {_expected(err.schema)} (got {_json_type(value)})"
+    if kind == "enum":
+        return path, f"{got} is not one of {', '.join(map(str, err.validator_value))}"
+    if kind == "const":
+        return path, f"{got} must be {err.validator_value!r}"
+    if kind == "additionalProperties":
+        known = sorted(err.schema.get("properties") or {})
+        extra = sorted(str(k) for k in value if k not in known)
+        which = f"field {extra[0]!r}" if len(extra) == 1 else f"fields {extra!r}"
+        hint = UNKNOWN_FIELD_HINTS.get((name, extra[0])) if not parts and len(extra) == 1 else None
+        return path, (f"{label}: unknown {which}; known: {', '.join(known)}"
+                      + (f" ({hint})" if hint else ""))
+    if kind == "required":
+        missing = next((r for r in err.validator_value if r not in value), "?")
+        mpath = _join(where, format_path([*parts, missing]))
+        desc = ((err.schema.get("properties") or {}).get(missing) or {}).get("description")
+        return mpath, f"{mpath} is missing" + (f" ({desc})" if desc else "")
+    if kind in ("minItems", "maxItems"):
+        n = err.validator_value
+        if err.schema.get("minItems") == err.schema.get("maxItems"):
+            return path, f"{got} must have exactly {n} items (got {len(value)})"
+        word = "at least" if kind == "minItems" else "at most"
+        return path, f"{got} must have {word} {n} items (got {len(value)})"
+    if kind in ("minProperties", "maxProperties"):
+        word = "at least" if kind == "minProperties" else "at most"
+        return path, f"{got} must have {word} {err.validator_value} entries"
+    if kind == "uniqueItems":
+        return path, f"{got} must not repeat an item"
+    if kind == "minLength":
+        return path, f"{got} must not be empty"
+    if kind == "pattern":
+        return path, f"{got} must be {_expected(err.schema)}"
+    return path, f"{got}: {err.message}"
+
+
+def _join(where: str, path: str) -> str:
+    if not where:
+        return path
+    if not path:
+        return where
+    return where + path if path.startswith("[") else f"{where}.{path}"
+
+
+def _type_fits(value: Any, t: Any) -> bool:
+    """Whether ``value`` has JSON type ``t`` (a name, a list of names, or None: any)."""
+    if t is None:
+        return True
+    if isinstance(t, list):
+        return any(_type_fits(value, x) for x in t)
+    return {"object": lambda v: isinstance(v, Mapping),
+            "array": lambda v: isinstance(v, (list, tuple)),
+            "number": _is_number, "integer": _is_integer,
+            "string": lambda v: isinstance(v, str),
+            "boolean": lambda v: isinstance(v, (bool, np.bool_)),
+            "null": lambda v: v is None}[t](value)
