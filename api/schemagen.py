@@ -90,8 +90,10 @@ def _free_def(quantities: tuple[str, ...]) -> dict[str, Any]:
     return {"type": ["array", "null"], "x-expected": "a list of names",
             "description": "free quantities: NAME (both legs), NAME.LEG, or " + ", ".join(quantities),
             "items": {"type": "string", "pattern": f"^(({names})(\\.[^.,]+)?|{qs})$",
-                      "x-expected": "a parameter name (" + ", ".join(PARAM_NAMES) + "), NAME.LEG, or "
-                                    + " or ".join(quantities)}}
+                      "x-expected": "a name",
+                      "x-message": "free entry {value} ({path}) is not a parameter name ("
+                                   + ", ".join(PARAM_NAMES) + "), NAME.LEG, or "
+                                   + " or ".join(quantities)}}
 
 
 def _apex_def() -> dict[str, Any]:

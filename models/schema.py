@@ -31,6 +31,9 @@ SCHEMA_NAMES = ("case", "subject", "fit_options", "solve_options")
 ROOT_NAMES = {"case": "CASE", "subject": "subject", "fit_options": "fit options",
               "solve_options": "solve options"}
 
+#: How an unknown key of an options document is called ("unknown fit option 'x'").
+OPTION_WORDS = {"fit_options": "fit option", "solve_options": "solve option"}
+
 #: Extra words for a few unknown fields users are known to try.
 UNKNOWN_FIELD_HINTS = {
     ("case", "options"): "solve options are keyword arguments of slipfit.solve(case, **options); "
@@ -205,8 +208,12 @@ def describe(err, name: str, where: str = "") -> tuple[str, str]:
     if kind == "additionalProperties":
         known = sorted(err.schema.get("properties") or {})
         extra = sorted(str(k) for k in value if k not in known)
-        which = f"field {extra[0]!r}" if len(extra) == 1 else f"fields {extra!r}"
         hint = UNKNOWN_FIELD_HINTS.get((name, extra[0])) if not parts and len(extra) == 1 else None
+        if not parts and not where and name in OPTION_WORDS:  # "unknown fit option 'x'"
+            word = OPTION_WORDS[name]
+            which = f"{word} {extra[0]!r}" if len(extra) == 1 else f"{word}s {extra!r}"
+            return path, f"unknown {which}; known: {', '.join(known)}"
+        which = f"field {extra[0]!r}" if len(extra) == 1 else f"fields {extra!r}"
         return path, (f"{label}: unknown {which}; known: {', '.join(known)}"
                       + (f" ({hint})" if hint else ""))
     if kind == "required":
@@ -228,6 +235,8 @@ def describe(err, name: str, where: str = "") -> tuple[str, str]:
     if kind == "minLength":
         return path, f"{got} must not be empty"
     if kind == "pattern":
+        if "x-message" in err.schema:
+            return path, err.schema["x-message"].format(path=label, value=_short(value))
         return path, f"{got} must be {_expected(err.schema)}"
     return path, f"{got}: {err.message}"
 

@@ -270,7 +270,7 @@ def test_grf_in_newtons_labelled_bw_says_so():
 
 def test_unknown_fit_options_and_types():
     s = base_subject()
-    with pytest.raises(ValueError, match="fit options: unknown field 'strats'"):
+    with pytest.raises(ValueError, match="unknown fit option 'strats'"):
         slipfit.fit(s, strats=3)
     with pytest.raises(ValueError, match="starts = 'many' must be an integer"):
         slipfit.fit(s, starts="many")

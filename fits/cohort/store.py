@@ -60,7 +60,7 @@ from slipfit.models.simulate import Gait
 from slipfit.models.status import FINAL_FIT_STATUSES, FIT_STATUSES
 from slipfit.models.units import SI_UNITS
 
-from ..fitting.quality import resimulate
+from ..fitting.quality import quality_warnings, resimulate
 
 #: Statuses a stored fit can have (:class:`slipfit.models.status.Status`); FINAL ones are skipped
 #: by a rerun, the others are refit.
@@ -517,6 +517,15 @@ class StoredFit:
             except ValueError as exc:
                 self.notes.append(f"stored subject is invalid: {exc}")
         return self._subject
+
+    def quality_warnings(self) -> list[dict[str, str]]:
+        """The fit's quality warnings (:mod:`slipfit.fits.fitting.quality`): as stored, or, for
+        a fit stored before they were, judged now from its JSON and re-simulated gait."""
+        if not self.solved:
+            return []
+        if "quality_warnings" in self.data:
+            return list(self.data["quality_warnings"] or [])
+        return quality_warnings(self.data, self.gait())
 
     def gait(self) -> Gait | None:
         """The re-simulated gait (cached); None (with a note) if it cannot be simulated."""

@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from ..fitting.metrics import GOOD_ERROR_PCT, SPATIOTEMPORAL_OUTPUTS, median_and_share
+from ..fitting.quality import quality_warnings
 from ..subjects.datasets import (DATA_PACKAGE, LAWS, THESIS_HEADLINE_LAW, THESIS_TABLES,
                                  stroke_subject_id, stroke_table, thesis_error_tables, thesis_errors)
 from .store import CohortStore, now_iso, write_json_atomic, write_text_atomic
@@ -128,6 +129,13 @@ def _nan_none(v: Any) -> float | None:
     return None if v is None or pd.isna(v) else float(v)
 
 
+def fit_quality(doc: Mapping[str, Any]) -> list[dict[str, str]]:
+    """A stored fit's quality warnings: as stored, or (older stores) judged now."""
+    if "quality_warnings" in doc:
+        return list(doc["quality_warnings"] or [])
+    return quality_warnings(doc)
+
+
 def _variant_summary(variant: str, docs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     law = variant if variant in THESIS_TABLES else THESIS_HEADLINE_LAW
     thesis = _thesis_rows(law)
@@ -151,6 +159,7 @@ def _variant_summary(variant: str, docs: Sequence[Mapping[str, Any]]) -> dict[st
             "thesis_k_sim": thesis["k_sim"].get(sid),
             "symmetry": {n: _nan_none((sym.get(n) or {}).get("ratio")) for n in sym} if solved else None,
             "thesis_symmetry": thesis["symmetry"].get(sid),
+            "quality_warnings": fit_quality(d) if solved else [],
         })
     with_thesis = [p["subject_id"] for p in per_subject if p["errors_pct"] and p["thesis_sim_pct"]]
     k_ratios = [p["k"]["ratio"] for p in per_subject if p["k"]]
@@ -180,6 +189,7 @@ def _variant_summary(variant: str, docs: Sequence[Mapping[str, Any]]) -> dict[st
                      "ours": {n: {"median": _median(v), "share_in_band": _share_in_band(v)} for n, v in sym_ours.items()},
                      "thesis": {kind: {n: {"median": _median(v), "share_in_band": _share_in_band(v)}
                                        for n, v in t.items()} for kind, t in sym_thesis.items()}},
+        "n_quality_warned": sum(bool(p["quality_warnings"]) for p in per_subject),
         "per_subject": per_subject,
     }
 
@@ -252,6 +262,13 @@ def _md_variant(s: Mapping[str, Any]) -> list[str]:
         sym, tsym = p["symmetry"] or {}, ((p["thesis_symmetry"] or {}).get("sim") or {})
         cells += [f"{format_number(sym.get(n), '.2f')} ({format_number(tsym.get(n), '.2f')})" for n in ("step_length", "step_time")]
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
+    warned = [p for p in s["per_subject"] if p.get("quality_warnings")]
+    if warned:
+        n_ok = sum(p["status"] == "solved" for p in s["per_subject"])
+        lines += ["", f"quality warnings ({len(warned)} of {n_ok} solved fits; "
+                      f"slipfit.fits.fitting.quality):", ""]
+        lines += [f"- {p['subject_id']}: " + "; ".join(f"[{w['code']}] {w['message']}"
+                                                       for w in p["quality_warnings"]) for p in warned]
     bad = [p for p in s["per_subject"] if p["status"] != "solved"]
     if bad:
         lines += ["", "not solved:", ""]

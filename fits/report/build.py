@@ -217,7 +217,9 @@ def _fit_row(f: StoredFit, table: pd.DataFrame, figs: SubjectFigures | None,
             "thesis Err_sim sum %": thesis_subject_sum(summary, f.model, f.subject_id),
             "R2 fy": "; ".join(f"{leg} {v['fy']:.3f}" for leg, v in r2.items()
                                if isinstance(v, Mapping) and isinstance(v.get("fy"), (int, float))),
-            "re-sim events diff": mism, "figures": " ".join(links)}
+            "re-sim events diff": mism,
+            "quality warnings": ", ".join(w["code"] for w in f.quality_warnings()),
+            "figures": " ".join(links)}
 
 
 def _summary_block(summary: pd.DataFrame) -> pd.DataFrame:
@@ -322,6 +324,23 @@ def _failure_text(f: StoredFit) -> str:
     return text
 
 
+def _quality_blocks(fits: Sequence[StoredFit], n_ok: int) -> list[Block]:
+    """The first page's list of every solved fit with a quality warning, and why."""
+    warned = [(f, f.quality_warnings()) for f in fits if f.solved]
+    warned = [(f, w) for f, w in warned if w]
+    b: list[Block] = [("h2", "Quality warnings")]
+    if not warned:
+        b.append(("p", f"None of the {n_ok} solved fits has a quality warning."))
+        return b
+    b.append(("p", f"{len(warned)} of {n_ok} solved fits have quality warnings: each gait was "
+                   "re-simulated and verified (status solved), but it misses its data or walks as "
+                   "no person does (slipfit.fits.fitting.quality; ranges in "
+                   "slipfit.models.plausibility)."))
+    b.append(("ul", [f"{f.label}: " + "; ".join(f"[{x['code']}] {x['message']}" for x in w)
+                     for f, w in warned]))
+    return b
+
+
 def _by_legs(fits: Sequence[StoredFit]) -> dict[tuple[str, ...], list[StoredFit]]:
     """Fits grouped by their subject's legs (e.g. R/L and MP/LP error tables apart)."""
     out: dict[tuple[str, ...], list[StoredFit]] = {}
@@ -346,6 +365,7 @@ def _blocks(d: Path, fits: list[StoredFit], table: pd.DataFrame, figs: dict[str,
                    "and COP positions from that re-simulation (non-dimensional)."))
     if notes:
         b.append(("ul", notes))
+    b += _quality_blocks(fits, n_ok)
     b.append(("h2", "Fits"))
     rows = pd.DataFrame([_fit_row(f, table, figs.get(f.subject_id), summary) for f in fits])
     if rows["thesis Err_sim sum %"].isna().all():
