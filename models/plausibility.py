@@ -428,9 +428,10 @@ COP_TRAVEL_L0 = Range(
     "the COP moves forwards from heel to toe (Perry & Burnfield 2010) and stays under the foot: "
     "0 <= p(LO) - p(TD) <= a foot length (FOOT_LENGTH)")
 TD_ANGLE_RAD = Range(
-    "td_angle", "rad", None, math.radians(1.0), math.radians(20.0), None,
-    "the thesis bounds the touchdown angle to 1-20 deg from the vertical (SPEC section 5); "
-    "Table 4.2 measures 0.04-0.30 rad in stroke survivors")
+    "td_angle", "rad", None, math.radians(1.0), math.radians(25.0), None,
+    "the thesis bounds the touchdown angle to 1-20 deg from the vertical (SPEC section 5) and "
+    "Table 4.2 measures 0.04-0.30 rad (2-17 deg) in stroke survivors; Geyer et al. 2006's "
+    "walking gait lands at 21 deg (SPEC section 8): outside 1-25 deg no walker lands")
 COM_EXCURSION_L0 = Range(
     "com_excursion", "l0", None, None, 0.15, None,
     "the COM rises and falls 4-5 cm in a walking stride (Perry & Burnfield 2010), about "

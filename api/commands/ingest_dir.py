@@ -2,18 +2,33 @@
 from __future__ import annotations
 
 import argparse
+import math
+from pathlib import Path
 
 from slipfit.fits.ingest.study import SCHREIBER_PATTERN, ingest_dir
 
-from .common import InvalidInput
+from .common import InvalidInput, check_output_dir
 
 
 def run(args: argparse.Namespace) -> int:
     """Ingest every trial of a lab folder; exit 0 when at least one trial was ingested (bad trials
     are listed), 2 for bad input or when none could be."""
+    from slipfit.models import plausibility as pl
+
+    for path, what in ((args.dir, "DIR"), (args.subjects, "--subjects")):
+        if what == "DIR" and not Path(path).is_dir():
+            raise InvalidInput(f"{path}: no such folder")
+        if what != "DIR" and not Path(path).is_file():
+            raise InvalidInput(f"--subjects {path}: file not found")
+    if args.workers is not None and args.workers < 1:
+        raise InvalidInput(f"--workers {args.workers}: must be >= 1")
+    if not (math.isfinite(args.threshold) and args.threshold > 0):
+        raise InvalidInput(f"--threshold {args.threshold:g}: must be a positive force in N")
     options = {"threshold_n": args.threshold}
     if args.belt_speed is not None:
+        pl.raise_errors(pl.check_belt_speed(args.belt_speed, "--belt-speed"))
         options["belt_speed"] = args.belt_speed
+    check_output_dir(args.out)
     try:
         res = ingest_dir(args.dir, args.subjects, args.out, pattern=args.pattern,
                          prefer=args.prefer, workers=args.workers, progress=not args.no_progress,

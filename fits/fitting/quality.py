@@ -17,7 +17,7 @@ Codes
                         :data:`slipfit.models.plausibility.OWN_STANCE_FY_BW`
 ``cop_backwards``       the COP travels backwards under the foot
 ``cop_off_foot``        the COP travels further than a foot length
-``td_angle_range``      touchdown angles outside the thesis' 1-20 deg
+``td_angle_range``      touchdown angles outside 1-25 deg (the thesis bounds them to 1-20 deg)
 ``com_bounce``          COM vertical excursion above a walking range
 ``fore_aft_force``      fore-aft GRF beyond a walking range
 
@@ -128,7 +128,7 @@ def _gait_warnings(outputs: Mapping[str, Any], gait: Gait | None) -> list[dict[s
     for leg in gait.config.legs:
         own = [ph.fy[leg] for ph in gait.phases if tuple(ph.legs) == (leg,) and len(ph.t)]
         if own:
-            m = float(min(np.min(f) for f in own))
+            m = max(float(min(np.min(f) for f in own)), 0.0)  # springs never pull: -0.0 is 0
             if pl.OWN_STANCE_FY_BW.level(m):
                 unloaded[leg] = m
         fx = [np.max(np.abs(ph.fx[leg])) for ph in gait.phases if leg in ph.legs and len(ph.t)]

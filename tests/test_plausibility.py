@@ -1,0 +1,103 @@
+"""The ranges of walking (slipfit.models.plausibility): real and reference walking passes them,
+the gaits no walker has do not, and each check computes what it says (by hand here)."""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+import slipfit
+from slipfit.fits.subjects.datasets import stroke_cohort
+from slipfit.fits.subjects.subject import Subject
+from slipfit.models import plausibility as pl
+from slipfit.ocp.cases import geyer_2006_case
+
+G = 9.81
+
+
+def levels(findings) -> dict[str, str]:
+    return {f.code: f.level for f in findings}
+
+
+def test_reference_walking_passes():
+    """SPEC section 8's Geyer gait (80 kg, l0 = 1 m) in SI, and the 15 stroke subjects."""
+    res = slipfit.solve(geyer_2006_case())
+    assert res["status"] == "solved"
+    si = res["outputs_si"]
+    targets = {k: si[k] for k in ("step_length", "single_support", "double_support", "stance_time",
+                                  "step_time", "peak_fy", "stride_time", "stride_length", "speed")}
+    found = pl.check_subject_targets(targets, mass_kg=80.0, leg_length_m=1.0, speed_mps=si["speed"],
+                                     legs=("R", "L"))
+    assert found == []
+    assert pl.check_scale(80.0, 1.0) == []
+    for s in stroke_cohort():
+        assert s.warnings == []
+
+
+def test_froude_number_by_hand():
+    # Fr = v^2 / (g l0): 1.2 m/s on a 0.9 m leg is 0.163 (walking); 2.5 m/s 0.708 (running range);
+    # 3.2 m/s 1.16 (beyond the pendulum limit)
+    assert pl.froude(1.2, 0.9) == pytest.approx(1.44 / (G * 0.9))
+    assert pl.check_walking_speed(1.2, 0.9) == []
+    assert levels(pl.check_walking_speed(2.5, 0.9)) == {"froude_unusual": "warning"}
+    assert levels(pl.check_walking_speed(3.2, 0.9)) == {"froude_range": "error"}
+    assert levels(pl.check_walking_speed(-1.0, 0.9)) == {"speed_sign": "error"}
+
+
+def test_step_and_stance_reach():
+    l0 = 0.9
+    # the geometric limit: two legs of l0 plus one foot of COP travel
+    limit = (2 + pl.FOOT_LENGTH) * l0
+    assert pl.check_step_length(0.99 * limit, l0, "s")[0].level == "warning"
+    assert pl.check_step_length(1.01 * limit, l0, "s")[0].level == "error"
+    assert pl.check_step_length(0.7, l0, "s") == []
+    # 5 s on one foot at 1.2 m/s carries the COM 6 m = 6.7 leg lengths
+    f = pl.check_stance_travel(5.0, 1.2, l0, "targets.single_support.R")
+    assert f[0].level == "error" and "6.67 leg lengths" in f[0].message
+
+
+def test_grf_sign_size_and_units():
+    m = 70.0
+    bw = m * G
+    hump = [0.0, 0.5, 1.1, 0.8, 1.1, 0.4, 0.0]
+    curve = lambda vals, unit: {"t": [0.1 * i for i in range(7)], "fy": vals, "unit": unit}
+    assert pl.check_grf_curve(curve([bw * v for v in hump], "N"), m, "grf.R") == []
+    assert pl.check_grf_curve(curve(hump, "BW"), m, "grf.R") == []
+    assert levels(pl.check_grf_curve(curve([-bw * v for v in hump], "N"), m, "grf.R")) == {"grf_sign": "error"}
+    assert levels(pl.check_grf_curve(curve([5 * bw * v for v in hump], "N"), m, "grf.R")) == \
+        {"peak_fy_range": "error"}
+    assert levels(pl.check_grf_curve(curve([1.8 * bw * v / 1.1 for v in hump], "N"), m, "grf.R")) == \
+        {"peak_fy_unusual": "warning"}
+    confused = pl.check_grf_curve(curve([bw * v for v in hump], "BW"), m, "grf.R")
+    assert levels(confused) == {"grf_unit": "error"}
+    assert "1.1 BW" in confused[0].message and 'unit "N"' in confused[0].message
+    assert levels(pl.check_grf_curve(curve(hump, "N"), m, "grf.R")) == {"grf_unit": "error"}
+
+
+def test_belt_speed_and_treadmill_recordings():
+    assert levels(pl.check_belt_speed(-1.0)) == {"belt_speed_sign": "error"}
+    assert levels(pl.check_belt_speed(50.0)) == {"belt_speed_range": "error"}
+    assert pl.check_belt_speed(1.2) == []
+    # a treadmill recording read as overground: the COP runs backwards under the feet at the belt
+    # speed (-0.7 m in a 0.6 s stance at 1.2 m/s) and the feet land where the other one did
+    cop, steps = {"R": -0.7 + 0.25, "L": -0.7 + 0.25}, {"R": 1e-4, "L": -5e-5}
+    found = pl.check_cop_travel(cop, steps, 0.9, None)
+    assert levels(found) == {"treadmill_without_belt_speed": "error"}
+    assert "--belt-speed" in found[0].message
+    assert pl.check_cop_travel({"R": 0.25, "L": 0.24}, {"R": 0.65, "L": 0.66}, 0.9, 1.2) == []
+    assert levels(pl.check_cop_travel({"R": -0.1, "L": 0.2}, {"R": 0.6, "L": 0.6}, 0.9, 1.2)) == \
+        {"cop_backwards": "warning"}
+
+
+def test_subject_errors_are_raised_and_warnings_kept():
+    s = stroke_cohort()[0].to_dict()
+    s["speed_mps"] = 2.6        # Fr = 0.64 for 1.08 m: a warning
+    assert [w["code"] for w in Subject.from_dict(s).warnings] == ["froude_unusual"]
+    s["speed_mps"] = 4.0        # Fr = 1.51: refused
+    with pytest.raises(pl.PlausibilityError, match=r"speed_mps = 4 m/s is Froude number"):
+        Subject.from_dict(s)
+    s = stroke_cohort()[0].to_dict()
+    s["targets"]["single_support"]["MP"] = 2.0
+    s["targets"]["stance_time"] = {"MP": 1.5, "LP": 0.8}
+    with pytest.raises(ValueError, match="single_support.MP = 2 s is not shorter than"):
+        Subject.from_dict(s)

@@ -1,0 +1,80 @@
+"""The shipped JSON Schemas: valid draft 2020-12, equal to what the registries generate, naming
+exactly the registries' laws, parameters, targets and options, and accepting every input the
+package itself ships (built-in cases, the stroke cohort)."""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import jsonschema
+import numpy as np
+import pytest
+
+from slipfit import schemagen
+from slipfit.fits.fitting.options import OPTION_NAMES
+from slipfit.fits.subjects.datasets import stroke_cohort
+from slipfit.fits.subjects.subject import Subject
+from slipfit.fits.subjects.targets import CURVE_FIELDS, GRF_UNITS, TARGET_KINDS
+from slipfit.models.case import APEX_KEYS
+from slipfit.models.params import COP_LAWS, PARAM_NAMES, TOUCHDOWN_LAWS
+from slipfit.models.schema import SCHEMA_NAMES, InputError, load_schema, schema_path, validate
+from slipfit.ocp.cases import ALL_CASES
+from slipfit.ocp.solve import SolveOptions
+
+
+@pytest.mark.parametrize("name", SCHEMA_NAMES)
+def test_shipped_schema_equals_the_generated_one(name):
+    assert schema_path(name).read_text(encoding="utf-8") == schemagen.text(schemagen.generate(name)), \
+        f"{name}.schema.json is out of date: run python -m slipfit.schemagen"
+
+
+@pytest.mark.parametrize("name", SCHEMA_NAMES)
+def test_schemas_are_valid_draft_2020_12(name):
+    schema = load_schema(name)
+    assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+    jsonschema.Draft202012Validator.check_schema(schema)
+
+
+def test_schemas_name_the_registries():
+    case = load_schema("case")["properties"]
+    assert case["model"]["properties"]["cop"]["enum"] == list(COP_LAWS)
+    assert case["model"]["properties"]["touchdown"]["enum"] == list(TOUCHDOWN_LAWS)
+    assert list(case["params"]["properties"]) == list(PARAM_NAMES)
+    assert list(case["apex"]["properties"]) == list(APEX_KEYS)
+    subject = load_schema("subject")["properties"]
+    init = [f.name for f in dataclasses.fields(Subject) if f.init]
+    assert sorted(subject) == sorted(init)
+    assert list(subject["targets"]["properties"]) == list(TARGET_KINDS)
+    assert subject["grf"]["additionalProperties"]["properties"]["unit"]["enum"] == list(GRF_UNITS)
+    assert set(CURVE_FIELDS["grf"]) <= set(subject["grf"]["additionalProperties"]["properties"])
+    assert list(load_schema("fit_options")["properties"]) == list(OPTION_NAMES)
+    assert list(load_schema("solve_options")["properties"]) == [f.name for f in dataclasses.fields(SolveOptions)]
+
+
+def test_the_packages_own_inputs_validate():
+    for name, make in ALL_CASES.items():
+        validate(make(), "case")
+    for s in stroke_cohort():
+        validate(s.to_dict(), "subject")
+        validate(json.loads(json.dumps(s.to_dict())), "subject")
+
+
+def test_python_values_are_accepted_as_json_would_be():
+    validate({"model": {"legs": ("R", "L")}, "params": {"k": np.float64(20.0), "td_angle": np.int64(0)},
+              "apex_speed": np.float32(0.3)}, "case")
+    s = stroke_cohort()[0].to_dict()
+    s["grf"] = {"MP": {"t": np.linspace(0, 0.6, 5), "fy": np.linspace(0, 700, 5), "unit": "N"}}
+    validate(s, "subject")
+    with pytest.raises(InputError, match=r"grf\.MP\.t\[1\] = 'x' must be a number"):
+        s["grf"]["MP"]["t"] = [0.0, "x"]
+        validate(s, "subject")
+
+
+def test_an_error_names_its_path():
+    with pytest.raises(InputError) as exc:
+        validate({"params": {"k": {"R": 20.0, "L": True}}}, "case")
+    assert exc.value.path == "params.k.L" and str(exc.value).startswith("params.k.L = True must be")
+    validate({"n_intervals": 8}, "solve_options", where="solve_options")
+    with pytest.raises(InputError) as exc:
+        validate({"degree": "three"}, "solve_options", where="solve_options")
+    assert exc.value.path == "solve_options.degree"
