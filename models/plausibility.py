@@ -73,13 +73,14 @@ class Range:
         return None
 
     def bounds(self, level: str) -> str:
-        """The limits of ``level`` ("error" or "warning") in words."""
+        """Where a value of ``level`` ("error" or "warning") lies, in words ("outside 0.25-1.5 m",
+        "above 2.3 l0")."""
         lo, hi = ((self.error_below, self.error_above) if level == "error"
                   else (self.warn_below, self.warn_above))
         u = f" {self.unit}" if self.unit else ""
         if lo is not None and hi is not None:
-            return f"{lo:.3g}-{hi:.3g}{u}"
-        return f"<= {hi:.3g}{u}" if hi is not None else f">= {lo:.3g}{u}"
+            return f"outside {lo:.3g}-{hi:.3g}{u}"
+        return f"above {hi:.3g}{u}" if hi is not None else f"below {lo:.3g}{u}"
 
 
 #: Length of the foot per leg length (the COP's travel under one foot).  A human foot is 0.152
@@ -174,7 +175,7 @@ def _judge(rng: Range, value: float, field: str, what: str, detail: str = "") ->
     verdict = ("no walking gait can have it" if level == "error" else "unusual for walking")
     code = f"{rng.name}_{'range' if level == 'error' else 'unusual'}"
     return [Finding(code, level, field,
-                    f"{what}{detail}: outside {limits} ({verdict}; see slipfit.models.plausibility."
+                    f"{what}{detail}: {limits} ({verdict}; see slipfit.models.plausibility."
                     f"{_const_name(rng)})")]
 
 
@@ -262,7 +263,7 @@ def check_grf_curve(curve: dict[str, Any], mass_kg: float, field: str) -> list[F
         v = np.asarray(vals, dtype=float)
         where = f"{field}.{comp}"
         to_bw = 1.0 if unit == "BW" else 1.0 / bw_n
-        peak = float(np.max(v) if comp == "fy" else np.max(np.abs(v)))
+        peak = float(np.max(v) if comp == "fy" else np.max(np.abs(v))) + 0.0  # no "-0"
         peak_bw = peak * to_bw
         if comp == "fy" and peak <= 0:
             out.append(Finding("grf_sign", "error", where,
@@ -281,9 +282,10 @@ def check_grf_curve(curve: dict[str, Any], mass_kg: float, field: str) -> list[F
         elif unit == "N" and rng.level(peak) is None:
             other = f"the values look like body weights ({peak:.4g}): give unit \"BW\""
         if other:
+            size = "" if unit == "BW" else f" = {peak_bw:.3g} body weights for {mass_kg:g} kg"
             out.append(Finding("grf_unit", "error", where,
-                               f"{where} is labelled {unit!r} but peaks at {peak:.4g} {unit} = "
-                               f"{peak_bw:.3g} body weights; {other}"))
+                               f"{where} is labelled {unit!r} but peaks at {peak:.4g} {unit}"
+                               f"{size}; {other}"))
         else:
             out += _judge(rng, peak_bw, where, f"{where} peaks at {peak:.4g} {unit}",
                           f" = {peak_bw:.3g} body weights for {mass_kg:g} kg")

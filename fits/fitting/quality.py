@@ -108,10 +108,11 @@ def _gait_warnings(outputs: Mapping[str, Any], gait: Gait | None) -> list[dict[s
     if back:
         out.append(_w("cop_backwards", f"the COP travels backwards under the foot: p(LO) - p(TD) "
                                        f"{_legs_text(back)} l0 (see COP_TRAVEL_L0)"))
-    off = {leg: v for leg, v in cop.items() if abs(v) > pl.COP_TRAVEL_L0.warn_above}
+    off = {leg: abs(v) for leg, v in cop.items() if abs(v) > pl.COP_TRAVEL_L0.warn_above}
     if off:
-        out.append(_w("cop_off_foot", f"the COP travels {_legs_text(off)} l0, more than a foot "
-                                      f"length ({pl.FOOT_LENGTH:g} l0)"))
+        out.append(_w("cop_off_foot", f"the COP moves {_legs_text(off)} l0 under the foot "
+                                      f"(|p(LO) - p(TD)|), more than a foot length "
+                                      f"({pl.FOOT_LENGTH:g} l0)"))
     td = outputs.get("theta_td") or {}
     odd = {leg: math.degrees(v) for leg, v in td.items() if pl.TD_ANGLE_RAD.level(v)}
     if odd:
