@@ -416,11 +416,12 @@ def solve(case: Mapping[str, Any], **options: Any) -> dict[str, Any]:
     """
     try:
         problem = GaitProblem(case, options=options)
-    except ValueError as exc:
+        result = problem.solve()
+    except ValueError as exc:  # also input found invalid while solving (an apex the laws cannot start)
         return {"status": str(Status.INVALID_INPUT), "message": str(exc), "params": None, "apex": None,
                 "events": [], "outputs": None, "periodicity_residual": None,
                 "solver": {"iterations": 0, "wall_s": 0.0}}
-    out = problem.solve().to_dict()
+    out = result.to_dict()
     if problem.case.warnings:  # plausibility warnings of the input (slipfit.models.plausibility)
         out["input_warnings"] = [dict(w) for w in problem.case.warnings]
     return out

@@ -367,3 +367,29 @@ def test_argparse_errors_are_one_line(capsys):
     err = capsys.readouterr().err
     assert exc.value.code == 2 and len(err.strip().splitlines()) == 1 and "usage" not in err
     assert err.startswith("slipfit fit: error: the following arguments are required: SUBJECT.json")
+
+
+# ------------------------------------------------------------------------ progress
+def test_a_fit_reports_each_start_as_it_finishes(capsys, tmp_path):
+    geyer = {"id": "g", "mass_kg": 80.0, "leg_length_m": 1.0, "legs": ["R", "L"], "speed_mps": 1.097,
+             "targets": {"step_length": {"R": 0.514, "L": 0.514}},
+             "model": {"cop": "fixed", "symmetric": True}, "params": {"k": 17.8, "td_angle": 0.3665}}
+    seen = []
+    res = slipfit.fit(geyer, free=["k"], targets=["step_length"], start_box=1.0, starts=3,
+                      identifiability=False, progress=seen.append)
+    assert [r.index for r in seen] == [s["index"] for s in res["starts"]] == [0, 1, 2]
+    assert "progress" not in res["config"]   # not part of what the fit was run with
+    # the CLI's bar is on stderr only for a terminal: captured stderr is not one, so no bar
+    f = write(tmp_path, "g.json", geyer)
+    code, out, err = cli(capsys, "fit", f, "--starts", "2", "--free", "k")
+    assert code == 0 and "status: solved" in out and "fit:" not in err
+
+
+def test_found_by_the_fuzz_suite_an_apex_the_laws_cannot_start_from():
+    """tan under VBLA needs the start stance's touchdown angle: solve() said so by raising."""
+    case = {"model": {"cop": "tan", "touchdown": "vbla", "legs": ["R", "L"], "symmetric": False},
+            "params": {"k": 10.0, "rho": 0.5, "d": 0.25, "n_gamma": 3.0}, "energy": 1.0,
+            "apex": {"leg": "R", "dx": 0.0, "y": 1.0, "vx": 0.5}}
+    for fn in (slipfit.solve, slipfit.simulate):
+        res = fn(copy.deepcopy(case))
+        assert res["status"] == "invalid_input" and res["message"].startswith("apex.theta_td is missing")
