@@ -17,7 +17,8 @@ interrupted batch leaves only complete files.  JSON is strict: NaN and infinitie
 
 Columns of ``results.csv`` (:func:`fit_row`): ``subject_id``, ``model`` (the variant name), ``status``
 (solved | failed | timeout | error), ``reason``, ``wall_s`` (s, the whole fit), ``fit_objective``,
-``n_starts``, ``n_solved``; ``param.<name>.<leg>`` (non-dimensional: k~ = k l0/(m g), angles in rad,
+``n_starts``, ``n_solved``, ``quality_warnings`` (the codes of a solved fit's quality warnings,
+comma-separated: :mod:`slipfit.fits.fitting.quality`); ``param.<name>.<leg>`` (non-dimensional: k~ = k l0/(m g), angles in rad,
 lengths per l0, speeds per sqrt(g l0)) and ``param_si.<name>.<leg>`` (units in
 :data:`PARAM_SI_UNITS`), ``param.apex_speed`` / ``param_si.apex_speed`` (m/s);
 ``speed_model_mps`` (walking speed of the fitted gait), ``speed_table_mps`` (the subject's
@@ -73,7 +74,7 @@ PARAM_SI_UNITS = {**{name: spec.si_unit for name, spec in PARAM_SPECS.items()},
 
 FRONT_COLUMNS = ("subject_id", "model", "status", "reason", "wall_s", "fit_objective", "n_starts",
                  "n_solved", "speed_model_mps", "speed_table_mps", "apex_speed_table_mps",
-                 "err_sim_sum_pct")
+                 "err_sim_sum_pct", "quality_warnings")
 
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
@@ -174,6 +175,7 @@ def fit_row(doc: Mapping[str, Any]) -> dict[str, Any]:
         "speed_table_mps": _finite_or_none(subject.get("speed_mps")),
         "apex_speed_table_mps": _finite_or_none(prov.get("apex_speed_mps_table_4_1")),
         "err_sim_sum_pct": _finite_or_none((doc.get("err_sim") or {}).get("sum_pct")),
+        "quality_warnings": ",".join(w.get("code", "?") for w in doc.get("quality_warnings") or []),
     }
     row.update(_param_columns(doc))
     for name, entry in (doc.get("errors_pct") or {}).items():
