@@ -365,6 +365,9 @@ def test_cli_gives_a_result_or_one_error_line(monkeypatch):
     _stub_heavy(monkeypatch)
     with tempfile.TemporaryDirectory() as tmp:
         tmp_path = Path(tmp)
+        # A relative --out value (``--out omega2``) is written into the working directory: keep
+        # it inside the temporary folder, never in the checkout.
+        monkeypatch.chdir(tmp_path)
 
         @given(command_lines(tmp_path))
         def check(argv):
