@@ -11,8 +11,11 @@ document the contract (SPEC section 9):
 ``solve_options.schema.json`` the keyword options of ``slipfit.solve()``
 ==========================  ====================================================================
 
-Every name the registries define is generated, never written twice: COP and touchdown laws,
-parameter names (with their unit kinds), apex fields, output/target names (with their SI units),
+Every name the registries define is generated, never written twice: COP and touchdown laws
+(their records in :mod:`slipfit.models.laws`), parameter names (:class:`ParamSpec`, with their
+unit kinds), the COP laws' data fields (``LawData.schema``, e.g. the ``measured`` law's
+``cop_profile``), apex fields, output/target names (the records of :mod:`slipfit.models.outputs`,
+with their SI units),
 curve units and axes, fit option names, solve option fields and their types.  Ranges and physics
 are not in the schemas (they stay with :class:`~slipfit.models.params.ParamSpec`, the subject's
 own checks and :mod:`slipfit.models.plausibility`).
@@ -46,15 +49,21 @@ def _per_leg_number(description: str) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------- CASE
+def _law_names(laws) -> str:
+    return "; ".join(f"{name}: {law.description}" for name, law in laws.items())
+
+
 def _model_def() -> dict[str, Any]:
-    from slipfit.models.params import COP_LAWS, TOUCHDOWN_LAWS
+    from slipfit.models.laws import COP_LAWS, TOUCHDOWN_LAWS
 
     return {
         "type": ["object", "null"], "x-expected": "an object {cop, touchdown, legs, symmetric}",
         "description": "the model's laws and legs (SPEC section 9)",
         "properties": {
-            "cop": {"enum": list(COP_LAWS), "description": "COP law (SPEC section 4)"},
-            "touchdown": {"enum": list(TOUCHDOWN_LAWS), "description": "touchdown law (SPEC section 5)"},
+            "cop": {"enum": list(COP_LAWS),
+                    "description": "COP law (SPEC section 4): " + _law_names(COP_LAWS)},
+            "touchdown": {"enum": list(TOUCHDOWN_LAWS),
+                          "description": "touchdown law (SPEC section 5): " + _law_names(TOUCHDOWN_LAWS)},
             "legs": {"type": "array", "minItems": 2, "maxItems": 2,
                      "x-expected": "a list of two leg names",
                      "items": {"type": "string", "minLength": 1},
@@ -68,17 +77,35 @@ def _model_def() -> dict[str, Any]:
     }
 
 
+def _law_data_def(data) -> dict[str, Any]:
+    """A COP law's data field (:class:`slipfit.models.laws.LawData`): one value for both legs
+    or ``{leg: value}``, each of the record's own schema."""
+    from slipfit.models.schema import own_keys
+
+    value = dict(data.schema) if data.schema is not None else {}
+    words = value.get("x-expected", "a value")
+    per_leg: dict[str, Any] = {"type": "object", "minProperties": 1,
+                               "x-expected": f"{{leg: {words}}}", "additionalProperties": value}
+    own = own_keys(value)
+    if own:  # a per-leg object is told from one value by its keys (leg names, not the value's)
+        per_leg["propertyNames"] = {"not": {"enum": own}}
+    return {"description": f"{data.description} (COP law data; one for both legs or per leg)",
+            "x-expected": f"{words}, or {{leg: ...}}", "anyOf": [value, per_leg]}
+
+
 def _params_def() -> dict[str, Any]:
-    from slipfit.models.params import PARAM_SPECS
-    from slipfit.models.units import SI_UNITS
+    from slipfit.models.laws import LAW_DATA
+    from slipfit.models.paramspec import PARAM_SPECS
 
     props = {}
     for name, spec in PARAM_SPECS.items():
-        unit = SI_UNITS.get(spec.kind, spec.kind)
         props[name] = _per_leg_number(f"{spec.description}; non-dimensional ({spec.kind}, SI unit "
-                                      f"{unit})")
+                                      f"{spec.si_unit})")
+    for name, data in LAW_DATA.items():
+        props[name] = _law_data_def(data)
     return {"type": ["object", "null"], "x-expected": "an object {name: value or {leg: value}}",
-            "description": "model parameters, non-dimensional, angles in rad (SPEC sections 1, 9)",
+            "description": "model parameters, non-dimensional, angles in rad, and the COP laws' "
+                           "data fields (SPEC sections 1, 4, 9)",
             "properties": props, "additionalProperties": False}
 
 
@@ -167,19 +194,22 @@ def _curve_def(kind: str) -> dict[str, Any]:
 
 
 def _targets_def(what: str = "") -> dict[str, Any]:
-    """The targets (or, with ``what``, e.g. "standard deviation of", their spread)."""
-    from slipfit.fits.subjects.targets import TARGET_KINDS, TARGET_SI_UNITS
+    """The targets (or, with ``what``, e.g. "standard deviation of", their spread): the output
+    records that may be targets (:data:`slipfit.models.outputs.OUTPUTS`), in their SI units."""
+    from slipfit.models.outputs import OUTPUTS
 
     props = {}
-    for name, (_, per_leg) in TARGET_KINDS.items():
-        unit = TARGET_SI_UNITS[name]
+    for spec in OUTPUTS.values():
+        if not spec.target:
+            continue
         words = f"{what} the target, " if what else ""
-        if per_leg:
-            props[name] = {"type": "object", "minProperties": 1, "x-expected": "an object {leg: number}",
-                           "additionalProperties": {"type": "number"},
-                           "description": f"{words}per leg, {unit}"}
+        desc = f"{spec.description}; {words}{'per leg' if spec.per_leg else 'per gait'}, {spec.si_unit}"
+        if spec.per_leg:
+            props[spec.name] = {"type": "object", "minProperties": 1,
+                                "x-expected": "an object {leg: number}",
+                                "additionalProperties": {"type": "number"}, "description": desc}
         else:
-            props[name] = {"type": "number", "description": f"{words}per gait, {unit}"}
+            props[spec.name] = {"type": "number", "description": desc}
     return {"type": ["object", "null"], "x-expected": "an object {output: value}",
             "description": (f"{what} each target (a subset of targets), SI" if what else
                             "measured gait outputs in SI (SPEC sections 6, 9)"),

@@ -161,13 +161,17 @@ class LawData:
     ``parse(raw, where)`` validates a raw value (raising ValueError naming ``where``) and returns
     its ``size`` stance constants (NLP parameters; the law's equations read them as
     ``const[f"{name}[{m}]"]``).  ``example(leg params)``: a raw value for a leg with these
-    parameters in a walking gait (examples, conformance tests)."""
+    parameters in a walking gait (examples, conformance tests).  ``schema``: the JSON Schema
+    (draft 2020-12) of one leg's raw value, types and shapes only (``parse`` checks the rest);
+    the package's published schemas are generated from it (:mod:`slipfit.schemagen`); None:
+    any JSON value."""
 
     name: str
     size: int
     description: str
     parse: Callable[[Any, str], tuple[float, ...]]
     example: Callable[[Mapping[str, float]], Any] | None = None
+    schema: Mapping[str, Any] | None = None
 
     @property
     def constant_names(self) -> tuple[str, ...]:
@@ -813,12 +817,33 @@ def cop_profile_from_samples(phi, progress, bins: int = 24) -> dict[str, list[fl
     return {"phi": out_phi, "progress": out_s}
 
 
+_NUMBERS = {"type": "array", "items": {"type": "number"}, "x-expected": "a list of numbers"}
+#: JSON Schema of one leg's cop_profile (the two forms :func:`_parse_cop_profile` takes).
+_COP_PROFILE_SCHEMA = {
+    "x-expected": "samples {phi, progress} or coefficients {span, slope, weights}",
+    "anyOf": [
+        {"type": "object", "x-expected": "samples {phi, progress}",
+         "properties": {"phi": {**_NUMBERS, "description": "leg angle swept since touchdown, "
+                                                             "theta + theta_td (rad), increasing"},
+                        "progress": {**_NUMBERS, "description": "COP travel p - p(TD) (l0)"}},
+         "required": ["phi", "progress"], "additionalProperties": False},
+        {"type": "object", "x-expected": "coefficients {span, slope, weights}",
+         "properties": {"span": {"type": "number", "description": "leg-angle sweep of the basis (rad)"},
+                        "slope": {"type": "number", "description": "linear coefficient (l0/rad)"},
+                        "weights": {**_NUMBERS, "minItems": MEASURED_STEPS,
+                                    "maxItems": MEASURED_STEPS,
+                                    "description": "weights of the smooth steps (l0)"}},
+         "required": ["span", "slope", "weights"], "additionalProperties": False},
+    ],
+}
+
 COP_PROFILE = LawData(
     "cop_profile", MEASURED_STEPS + 2,
     "a COP profile: COP travel p - p(TD) against the leg angle swept since touchdown, "
     "theta + theta_td, as samples {'phi': [rad], 'progress': [l0]} or coefficients {'span': rad, "
     "'slope': l0/rad, 'weights': [l0]} of the smooth monotone basis",
     _parse_cop_profile,
+    schema=_COP_PROFILE_SCHEMA,
     # a heel-to-toe roll, fastest at mid-stance (weights symmetric about the middle of a sweep of
     # twice the touchdown angle: a reversible profile, whose periodic gaits exist)
     example=lambda lp: {"span": 2 * lp["td_angle"], "slope": 0.03,

@@ -34,6 +34,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from .laws import FOOT_LENGTH as _LAW_FOOT_LENGTH
 from .schema import InputError
 from .units import G
 
@@ -83,10 +84,11 @@ class Range:
         return f"above {hi:.3g}{u}" if hi is not None else f"below {lo:.3g}{u}"
 
 
-#: Length of the foot per leg length (the COP's travel under one foot).  A human foot is 0.152
-#: of body height, the leg (hip to floor) 0.530 (Winter 2009, Biomechanics and Motor Control of
-#: Human Movement, segment lengths): 0.29 l0, rounded to 0.3 l0.
-FOOT_LENGTH = 0.3
+#: Length of the foot per leg length (the COP's travel under one foot), the number the NLP's
+#: plausibility constraints use (:data:`slipfit.models.laws.FOOT_LENGTH`).  A human foot is
+#: 0.152 of body height, the leg (hip to floor) 0.530 (Winter 2009, Biomechanics and Motor
+#: Control of Human Movement, segment lengths): 0.29 l0, rounded to 0.3 l0.
+FOOT_LENGTH = _LAW_FOOT_LENGTH
 
 LEG_LENGTH_M = Range(
     "leg_length", "m", 0.25, 0.6, 1.2, 1.5,

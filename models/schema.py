@@ -192,12 +192,19 @@ def describe(err, name: str, where: str = "") -> tuple[str, str]:
     kind = err.validator
     got = f"{label} = {_short(value)}"
     if kind in ("anyOf", "oneOf"):
-        # the branch of the value's own type says what is wrong inside it
+        # the branch of the value's own type says what is wrong inside it; of several object
+        # branches, the one whose fields the value uses (then the one it got furthest into)
+        branches = []
         for i, branch in enumerate(err.schema[kind]):
             if _type_fits(value, branch.get("type")):
                 inner = [e for e in err.context if e.schema_path and e.schema_path[0] == i]
                 if inner:
-                    return describe(min(inner, key=_order), name, where)
+                    overlap = len(set(value) & set(own_keys(branch))) if isinstance(value, Mapping) else 0
+                    depth = max(len(e.absolute_path) for e in inner)
+                    branches.append(((overlap, depth, -i), inner))
+        if branches:
+            inner = max(branches, key=lambda b: b[0])[1]
+            return describe(min(inner, key=_order), name, where)
         return path, f"{got} must be {_expected(err.schema)} (got {_json_type(value)})"
     if kind == "type":
         return path, f"{got} must be {_expected(err.schema)} (got {_json_type(value)})"
@@ -239,6 +246,14 @@ def describe(err, name: str, where: str = "") -> tuple[str, str]:
             return path, err.schema["x-message"].format(path=label, value=_short(value))
         return path, f"{got} must be {_expected(err.schema)}"
     return path, f"{got}: {err.message}"
+
+
+def own_keys(schema: Mapping[str, Any]) -> list[str]:
+    """The property names of an object schema (its own and its anyOf/oneOf branches')."""
+    keys = list(schema.get("properties") or {})
+    for branch in list(schema.get("anyOf") or []) + list(schema.get("oneOf") or []):
+        keys += [k for k in own_keys(branch) if k not in keys]
+    return keys
 
 
 def _join(where: str, path: str) -> str:

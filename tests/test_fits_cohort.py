@@ -155,13 +155,15 @@ def test_falling_subject_is_recorded_as_failed_and_the_others_finish(tmp_path):
     subjects = [geyer_subject("walks"), falling_subject(), geyer_subject("walks_too", 0.50)]
     run = C.run_cohort(subjects, tmp_path, "kfit", variants=KFIT, starts=1, progress=False)
     status = {k[0]: d["status"] for k, d in run.docs.items()}
-    assert status == {"walks": "solved", "falls": "failed", "walks_too": "solved"}
+    assert status["walks"] == status["walks_too"] == "solved"
+    # a fit no start solved has a SPEC status (section 9), not "failed"
+    assert status["falls"] in {"infeasible", "not_converged", "failed_verification"}
     table = CohortStore(tmp_path).read_results().set_index("subject_id")
     assert "start 0" in table.loc["falls", "reason"]
     assert not run.all_solved
 
 
-def test_exception_in_a_fit_is_a_failed_fit(tmp_path, monkeypatch):
+def test_exception_in_a_fit_is_an_error_fit(tmp_path, monkeypatch):
     F = importlib.import_module("slipfit.fits.fitting.fit")  # the module (slipfit.fits.fitting.fit is also a function)
     real = F.fit
 
@@ -174,7 +176,7 @@ def test_exception_in_a_fit_is_a_failed_fit(tmp_path, monkeypatch):
     run = C.run_cohort([geyer_subject("boom"), geyer_subject("walks")], tmp_path, "kfit",
                        variants=KFIT, starts=1, progress=False, workers=1)
     docs = {k[0]: d for k, d in run.docs.items()}
-    assert docs["boom"]["status"] == "failed" and "RuntimeError: synthetic crash" in docs["boom"]["message"]
+    assert docs["boom"]["status"] == "error" and "RuntimeError: synthetic crash" in docs["boom"]["message"]
     assert "synthetic crash" in docs["boom"]["traceback"]
     assert docs["walks"]["status"] == "solved"
 

@@ -11,6 +11,7 @@ import pytest
 from slipfit.commands.fit import add_parser as add_fit_parser
 from slipfit.fits.fitting.fit import fit
 from slipfit.fits.fitting.multistart import FreeVar, sample_starts
+from slipfit.models.status import closest_to_solved
 from slipfit.ocp.cases import asymmetric_omega2_case
 
 from _fit_synth import synthetic_subject  # registered by conftest.py
@@ -77,9 +78,12 @@ def test_all_starts_fail_reports_reasons():
     res = fit(d, free=["k"], starts=2, apex_speed=0.05, identifiability=False,
               start_box=1.0, fallback=False)
     out = res.to_dict()
-    assert out["status"] == "failed"
+    # a SPEC status (section 9), the closest any start came to a solution
+    assert out["status"] in {"infeasible", "not_converged", "failed_verification"}
+    assert not res.solved
     assert len(out["starts"]) == 2
     assert all(s["status"] == "failed" and s["reason"] for s in out["starts"])
+    assert out["status"] == closest_to_solved(s["solver_status"] for s in out["starts"])
     assert "start 0" in out["message"]
 
 

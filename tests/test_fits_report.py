@@ -52,7 +52,7 @@ def store(tmp_path_factory):
     assert ok.solved, ok.message
     bad = fit(copy.deepcopy(FAILING), free=["k"], starts=1, apex_speed=0.05,
               identifiability=False, start_box=1.0, fallback=False)
-    assert bad.status == "failed"
+    assert not bad.solved and bad.status in {"infeasible", "not_converged", "failed_verification"}
     fits = {"heel_1__tan": _store_json(ok, "tan"), "s_fail__fixed": _store_json(bad, "fixed")}
     for name, obj in fits.items():
         write_json(str(d / "fits" / f"{name}.json"), obj)

@@ -30,7 +30,8 @@ from slipfit.fits.fitting.options import resolve_config
 from slipfit.fits.subjects.subject import Subject
 from slipfit.fits.subjects.targets import TARGET_KINDS
 from slipfit.models.case import APEX_KEYS, parse_case
-from slipfit.models.params import COP_LAWS, PARAM_NAMES, TOUCHDOWN_LAWS
+from slipfit.models import status
+from slipfit.models.params import COP_LAWS, PARAM_NAMES, PARAM_SPECS, TOUCHDOWN_LAWS
 
 _COMMON = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                      HealthCheck.function_scoped_fixture],
@@ -44,7 +45,7 @@ HEAVY = {"ci": 20, "long": 300}.get(PROFILE, 20)
 SIMULATE = {"ci": 60, "long": 1000}.get(PROFILE, 60)
 FITS = {"ci": 6, "long": 100}.get(PROFILE, 6)
 
-SPEC_STATUSES = {"solved", "infeasible", "not_converged", "failed_verification", "invalid_input"}
+SPEC_STATUSES = {str(s) for s in status.SPEC_STATUSES}
 
 # ---------------------------------------------------------------------------- strategies
 # Inputs are drawn half valid, half a valid input with one mutation (a field replaced by junk, an
@@ -122,6 +123,11 @@ def valid_cases(draw):
             params[name] = draw(st.floats(lo, hi))
         else:
             params[name] = {leg: draw(st.floats(lo, hi)) for leg in leg_names}
+    data = COP_LAWS[cop].data
+    if data is not None and data.example is not None:  # a law's data field (measured: cop_profile)
+        scalars = {n: PARAM_SPECS[n].default for n in PARAM_SPECS}
+        scalars.update({n: v for n, v in params.items() if not isinstance(v, dict)})
+        params[data.name] = data.example(scalars)
     case = {"model": {"cop": cop, "touchdown": touchdown, "legs": leg_names, "symmetric": symmetric},
             "params": params}
     if draw(st.booleans()):
@@ -270,13 +276,13 @@ FIT_SHORT = dict(model="fixed", free=["k"], start_box=1.0, fallback=False, start
 @settings(max_examples=FITS)
 @given(valid_subjects())
 def test_fit_returns_a_result(raw):
-    """Valid subjects (the validation is fuzzed above): a fit result, solved or failed."""
+    """Valid subjects (the validation is fuzzed above): a fit result with a SPEC status."""
     try:
         res = slipfit.fit(copy.deepcopy(raw), **FIT_SHORT)
     except ValueError as exc:   # e.g. a model without the subject's needs
         _clean(exc)
         return
-    assert res["status"] in {"solved", "failed"}, res["status"]
+    assert res["status"] in SPEC_STATUSES - {"invalid_input"}, res["status"]
     assert isinstance(res.get("quality_warnings"), list)
 
 

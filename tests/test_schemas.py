@@ -16,7 +16,9 @@ from slipfit.fits.subjects.datasets import stroke_cohort
 from slipfit.fits.subjects.subject import Subject
 from slipfit.fits.subjects.targets import CURVE_FIELDS, GRF_UNITS, TARGET_KINDS
 from slipfit.models.case import APEX_KEYS
-from slipfit.models.params import COP_LAWS, PARAM_NAMES, TOUCHDOWN_LAWS
+from slipfit.models.laws import LAW_DATA, cop_profile_from_samples
+from slipfit.models.outputs import OUTPUTS
+from slipfit.models.params import COP_LAWS, PARAM_NAMES, PARAM_SPECS, TOUCHDOWN_LAWS, Params
 from slipfit.models.schema import SCHEMA_NAMES, InputError, load_schema, schema_path, validate
 from slipfit.ocp.cases import ALL_CASES
 from slipfit.ocp.solve import SolveOptions
@@ -39,12 +41,13 @@ def test_schemas_name_the_registries():
     case = load_schema("case")["properties"]
     assert case["model"]["properties"]["cop"]["enum"] == list(COP_LAWS)
     assert case["model"]["properties"]["touchdown"]["enum"] == list(TOUCHDOWN_LAWS)
-    assert list(case["params"]["properties"]) == list(PARAM_NAMES)
+    assert list(case["params"]["properties"]) == list(PARAM_NAMES) + list(LAW_DATA)
     assert list(case["apex"]["properties"]) == list(APEX_KEYS)
     subject = load_schema("subject")["properties"]
     init = [f.name for f in dataclasses.fields(Subject) if f.init]
     assert sorted(subject) == sorted(init)
-    assert list(subject["targets"]["properties"]) == list(TARGET_KINDS)
+    assert list(subject["targets"]["properties"]) == [o.name for o in OUTPUTS.values() if o.target]
+    assert set(TARGET_KINDS) == set(subject["targets"]["properties"])
     assert subject["grf"]["additionalProperties"]["properties"]["unit"]["enum"] == list(GRF_UNITS)
     assert set(CURVE_FIELDS["grf"]) <= set(subject["grf"]["additionalProperties"]["properties"])
     assert list(load_schema("fit_options")["properties"]) == list(OPTION_NAMES)
@@ -78,3 +81,26 @@ def test_an_error_names_its_path():
     with pytest.raises(InputError) as exc:
         validate({"degree": "three"}, "solve_options", where="solve_options")
     assert exc.value.path == "solve_options.degree"
+
+
+@pytest.mark.parametrize("cop", [name for name, law in COP_LAWS.items() if law.data is not None])
+def test_a_laws_data_field_validates_in_every_form_the_law_takes(cop):
+    """The schema accepts what the law's own parser takes (one value, per leg, samples) and
+    refuses, with the field's path, what the parser refuses for its shape."""
+    data = COP_LAWS[cop].data
+    leg = {n: s.default for n, s in PARAM_SPECS.items()}
+    one = data.example(leg)
+    forms = [one, {"R": one, "L": data.example({**leg, "td_angle": 0.9 * leg["td_angle"]})}]
+    if cop == "measured":  # samples of a heel-to-toe roll, as an ingested subject gives them
+        phi = np.linspace(0.0, 0.7, 40)
+        forms.append(cop_profile_from_samples(phi, 0.25 * (1 - np.cos(np.pi * phi / 0.7)) / 2))
+    for raw in forms:
+        case = {"model": {"cop": cop, "legs": ["R", "L"]}, "params": {data.name: raw}}
+        validate(case, "case")
+        Params.from_dict(case["params"], ("R", "L"))   # and the law's parser takes it too
+    with pytest.raises(InputError) as exc:
+        validate({"model": {"cop": cop}, "params": {data.name: [1, 2]}}, "case")
+    assert exc.value.path == f"params.{data.name}"
+    with pytest.raises(InputError) as exc:
+        validate({"model": {"cop": cop}, "params": {data.name: {"R": {"phi": [0, 1]}, "L": one}}}, "case")
+    assert exc.value.path.startswith(f"params.{data.name}.R")

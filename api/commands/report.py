@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from slipfit.fits.report.build import FIGURES_DIR, MAP_BUDGET_S, build_report
+from slipfit.models.status import Status
 
 from .common import InvalidInput, check_output_dir
 
@@ -21,7 +22,7 @@ def run(args: argparse.Namespace) -> int:
                        map_grid=args.map_grid, map_fit=args.map_fit,
                        map_budget_s=args.map_budget if args.map_budget > 0 else None,
                        html=args.html)
-    n_ok = sum(f.status == "solved" for f in rep.fits)
+    n_ok = sum(f.status == Status.SOLVED for f in rep.fits)
     print(f"report: {rep.markdown}" + (f" and {rep.html}" if rep.html else ""))
     print(f"  {len(rep.fits)} fits ({n_ok} solved), {len(rep.figures)} figures in "
           f"{rep.markdown.parent / FIGURES_DIR}, {rep.wall_s:.1f} s")

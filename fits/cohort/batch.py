@@ -224,9 +224,9 @@ def run_one(task: FitTask) -> dict[str, Any]:
         doc["status"] = str(Status.TIMEOUT)
         # the wall time goes to batch.wall_s: the message stays the same from run to run
         doc["message"] = f"timeout: the fit ran over its {task.timeout_s:g} s budget and was stopped"
-    except Exception as exc:  # a fit that throws is a failed fit, not a failed batch
+    except Exception as exc:  # a fit that throws is an "error" fit (refit by a rerun), not a failed batch
         doc = _empty_doc(time.perf_counter() - t0)
-        doc["status"] = str(Status.FAILED)
+        doc["status"] = str(Status.ERROR)
         doc["message"] = f"exception {type(exc).__name__}: {exc}"
         doc["traceback"] = traceback.format_exc()
     doc["subject_id"] = subject.id

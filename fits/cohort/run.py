@@ -26,6 +26,7 @@ from typing import Any, Iterator, Mapping, Sequence
 import pandas as pd
 
 from slipfit.models.laws import FIT_DEFAULT_COP
+from slipfit.models.status import Status
 
 from ..subjects.subject import Subject
 from .batch import FitTask, run_tasks
@@ -172,7 +173,7 @@ class CohortRun:
 
     @property
     def all_solved(self) -> bool:
-        return all(d["status"] == "solved" for d in self.docs.values())
+        return all(d["status"] == Status.SOLVED for d in self.docs.values())
 
 
 def build_tasks(subjects: Sequence[Subject], models: Sequence[str], *, starts: int = 8, seed: int = 0,

@@ -16,7 +16,8 @@ interrupted batch leaves only complete files.  JSON is strict: NaN and infinitie
 ``null`` (:mod:`slipfit.models.jsonio`).
 
 Columns of ``results.csv`` (:func:`fit_row`): ``subject_id``, ``model`` (the variant name), ``status``
-(solved | failed | timeout | error), ``reason``, ``wall_s`` (s, the whole fit), ``fit_objective``,
+(:data:`STATUSES`: solved, infeasible, not_converged, failed_verification, failed (stores written
+before a fit reported its best start's SPEC status), timeout, error), ``reason``, ``wall_s`` (s, the whole fit), ``fit_objective``,
 ``n_starts``, ``n_solved``, ``quality_warnings`` (the codes of a solved fit's quality warnings,
 comma-separated: :mod:`slipfit.fits.fitting.quality`); ``param.<name>.<leg>`` (non-dimensional: k~ = k l0/(m g), angles in rad,
 lengths per l0, speeds per sqrt(g l0)) and ``param_si.<name>.<leg>`` (units in
@@ -30,7 +31,7 @@ Reading a store: :func:`load_store` gives every fit as a :class:`StoredFit` (its
 its ``results.csv`` row; :meth:`StoredFit.gait` re-simulates it with :func:`resimulate`), or
 raises :class:`StoreError` for a store that cannot be read.  Every fit JSON is checked when it is
 read (:func:`check_fit_doc`): a truncated, corrupt or foreign file is reported as
-``"unreadable"`` with the reason, refitted by a rerun, and never counted as solved, whatever
+``"unreadable"`` (:class:`~slipfit.models.status.Status`) with the reason, refitted by a rerun, and never counted as solved, whatever
 ``results.csv`` says.
 
 One writer per folder: :meth:`CohortStore.lock` holds an exclusive lock on ``DIR/cohort.lock``
@@ -58,7 +59,7 @@ import pandas as pd
 from slipfit.models.case import ApexState
 from slipfit.models.params import PARAM_SPECS, ModelConfig, Params
 from slipfit.models.simulate import Gait
-from slipfit.models.status import FINAL_FIT_STATUSES, FIT_STATUSES
+from slipfit.models.status import FINAL_FIT_STATUSES, FIT_STATUSES, Status
 from slipfit.models.units import SI_UNITS
 
 from ..fitting.quality import quality_warnings, resimulate
@@ -493,7 +494,7 @@ class StoredFit:
     @property
     def solved(self) -> bool:
         """Solved with a stored solution (parameters and apex) to re-simulate."""
-        return (self.status == "solved" and self.data is not None
+        return (self.status == Status.SOLVED and self.data is not None
                 and self.data.get("params") is not None and self.data.get("apex") is not None)
 
     @property
@@ -603,7 +604,7 @@ def check_fit_doc(doc: Any) -> str | None:
         return f"field(s) {missing} missing"
     if doc["status"] not in STATUSES:
         return f"status {doc['status']!r} is not one of {list(STATUSES)}"
-    if doc["status"] != "solved":
+    if doc["status"] != Status.SOLVED:
         return None
     for key in ("model", "params", "apex", "outputs"):
         if not isinstance(doc.get(key), dict):
@@ -649,9 +650,9 @@ def load_store(directory: str | Path, subjects: Sequence[str] | None = None) -> 
             model = _text(data.get("model_variant")) or model
         row = rows.pop((sid, model), None)
         # an unreadable or invalid JSON is never a solved fit, whatever results.csv says
-        status = _text(data.get("status")) if data is not None else "unreadable"
+        status = _text(data.get("status")) if data is not None else str(Status.UNREADABLE)
         reason = err or _text((row or {}).get("reason"))
-        if not reason and status != "solved":
+        if not reason and status != Status.SOLVED:
             reason = _text((data or {}).get("message"))
         f = StoredFit(sid, model, status, reason, path, data, row)
         if err and err not in reason:
@@ -661,8 +662,9 @@ def load_store(directory: str | Path, subjects: Sequence[str] | None = None) -> 
         # a row without its JSON has no solution to show: never counted as solved
         status = _text(row.get("status")) or "unknown"
         why = "no fit JSON in the store (results.csv row only)"
-        fits[(sid, model)] = StoredFit(sid, model, "unreadable" if status == "solved" else status,
-                                       f"{why}; results.csv says {status}" if status == "solved"
+        solved = status == Status.SOLVED
+        fits[(sid, model)] = StoredFit(sid, model, str(Status.UNREADABLE) if solved else status,
+                                       f"{why}; results.csv says {status}" if solved
                                        else _text(row.get("reason")), None, None, row, [why])
     if not fits:
         raise StoreError(f"store directory {str(d)!r} has no fits (no {d / 'fits'}/*.json and no "

@@ -15,6 +15,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from slipfit.models.status import Status
+
 from ..fitting.metrics import GOOD_ERROR_PCT, SPATIOTEMPORAL_OUTPUTS, median_and_share
 from ..fitting.quality import quality_warnings
 from ..subjects.datasets import (DATA_PACKAGE, LAWS, THESIS_HEADLINE_LAW, THESIS_TABLES,
@@ -146,7 +148,7 @@ def _variant_summary(variant: str, docs: Sequence[Mapping[str, Any]]) -> dict[st
         sid = d["subject_id"]
         legs = list((d.get("subject") or {}).get("legs") or ("MP", "LP"))
         statuses[d["status"]] = statuses.get(d["status"], 0) + 1
-        solved = d["status"] == "solved"
+        solved = d["status"] == Status.SOLVED
         six = _six(d.get("errors_pct"), legs) if solved else None
         ours[sid] = six
         sym = d.get("symmetry") or {}
@@ -264,12 +266,12 @@ def _md_variant(s: Mapping[str, Any]) -> list[str]:
         lines.append("| " + " | ".join(str(c) for c in cells) + " |")
     warned = [p for p in s["per_subject"] if p.get("quality_warnings")]
     if warned:
-        n_ok = sum(p["status"] == "solved" for p in s["per_subject"])
+        n_ok = sum(p["status"] == Status.SOLVED for p in s["per_subject"])
         lines += ["", f"quality warnings ({len(warned)} of {n_ok} solved fits; "
                       f"slipfit.fits.fitting.quality):", ""]
         lines += [f"- {p['subject_id']}: " + "; ".join(f"[{w['code']}] {w['message']}"
                                                        for w in p["quality_warnings"]) for p in warned]
-    bad = [p for p in s["per_subject"] if p["status"] != "solved"]
+    bad = [p for p in s["per_subject"] if p["status"] != Status.SOLVED]
     if bad:
         lines += ["", "not solved:", ""]
         lines += [f"- {p['subject_id']}: {p['status']}: {(p['reason'] or '')[:300]}" for p in bad]

@@ -56,7 +56,7 @@ from slipfit.models.jsonio import jsonable
 from slipfit.models.laws import walking_box
 from slipfit.models.params import PARAM_SPECS, ModelConfig, Params
 from slipfit.ocp.solve import GaitProblem
-from slipfit.models.status import Status
+from slipfit.models.status import Status, closest_to_solved
 
 from ..subjects.subject import Subject
 
@@ -135,7 +135,8 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
     notes = list(objective.dropped)
     if not solved:
         msg = "every start failed: " + "; ".join(f"start {r.index}: {r.reason}" for r in records)
-        return FitResult(Status.FAILED, msg, subj, cfg, None, objective, records, [], None,
+        status = closest_to_solved(r.solver_status for r in records)  # a SPEC status
+        return FitResult(status, msg, subj, cfg, None, objective, records, [], None,
                          time.perf_counter() - t0, notes, free)
     best = min(solved, key=lambda r: r.objective)
     optima = distinct_optima(records, free)

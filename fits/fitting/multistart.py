@@ -67,12 +67,15 @@ class StartRecord:
     solves: list[dict[str, Any]] = field(default_factory=list)
     """``[{"solve": what, "ipopt": options}]``: every solve of the fit NLP this start made, with
     the IPOPT options it ran with (:class:`~slipfit.fits.fitting.options.SolveLog`)."""
+    solver_status: Status | None = None
+    """A failed start: the SPEC status of its last solve (None: it never reached the solver)."""
 
     def to_dict(self) -> dict[str, Any]:
         return {"index": self.index, "start": dict(self.start), "status": str(self.status),
                 "objective": self.objective, "values": self.values, "reason": self.reason,
                 "wall_s": self.wall_s, "iterations": self.iterations, "fallback": self.fallback,
-                "solves": [{"solve": e["solve"], "ipopt": dict(e["ipopt"])} for e in self.solves]}
+                "solves": [{"solve": e["solve"], "ipopt": dict(e["ipopt"])} for e in self.solves],
+                "solver_status": None if self.solver_status is None else str(self.solver_status)}
 
 
 def sample_starts(free: Sequence[FreeVar], n: int, seed: int = 0, method: str = "sobol") -> np.ndarray:
@@ -205,7 +208,7 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
     if not r.solved:
         return StartRecord(index, start, Status.FAILED, reason="; then ".join(reasons), iterations=iters,
                            wall_s=time.perf_counter() - t0, fallback=used_fallback,
-                           solves=log.entries)
+                           solves=log.entries, solver_status=Status(r.status))
     return _solved_record(objective, free, r, index, start, t0, iters, log, used_fallback)
 
 

@@ -35,6 +35,7 @@ from slipfit.models import plausibility as pl
 from slipfit.models.case import ApexState
 from slipfit.models.params import ModelConfig, Params
 from slipfit.models.simulate import Gait, simulate
+from slipfit.models.status import Status
 
 from .metrics import GOOD_ERROR_PCT
 
@@ -156,7 +157,7 @@ def quality_warnings(doc: Mapping[str, Any], gait: Gait | None = None) -> list[d
     gait : Gait, optional
         Its re-simulated gait; re-simulated from ``doc`` when not given.
     """
-    if doc.get("status") != "solved":
+    if doc.get("status") != Status.SOLVED:
         return []
     if gait is None:
         try:

@@ -40,6 +40,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from slipfit.models.status import Status
+
 from ..cohort.store import StoredFit, StoreError, load_store, read_json_object, safe_name
 from ..fitting.metrics import GOOD_ERROR_PCT, median_and_share
 from .render import Block, render_html, render_markdown
@@ -353,8 +355,8 @@ def _by_legs(fits: Sequence[StoredFit]) -> dict[tuple[str, ...], list[StoredFit]
 def _blocks(d: Path, fits: list[StoredFit], table: pd.DataFrame, figs: dict[str, SubjectFigures],
             heat: dict[tuple[str, ...], str], map_png: str | None, map_text: str | None, want_map: bool,
             config: Any, summary: Any, notes: list[str], subjects: Sequence[str] | None) -> list[Block]:
-    n_ok = sum(f.status == "solved" for f in fits)
-    failed = [f for f in fits if f.status != "solved"]
+    n_ok = sum(f.status == Status.SOLVED for f in fits)
+    failed = [f for f in fits if f.status != Status.SOLVED]
     b: list[Block] = [("h1", f"slipfit report: {d.name}")]
     b.append(("p", f"Store `{d}`: {len(fits)} fits ({n_ok} solved, {len(failed)} not solved) of "
                    f"{len({f.subject_id for f in fits})} subjects, models "
