@@ -20,6 +20,7 @@ Checks
                              read without its belt speed)
 :func:`check_recording`      all of the above on an ingested recording
 :func:`check_subject_targets` a subject's targets (speed, steps, times, peak force)
+:func:`check_gait_outputs`   a fitted gait's outputs (COP travel, touchdown angles, COM bounce)
 
 :func:`raise_errors` raises the first error as one line (:class:`PlausibilityError`, a
 ValueError) and returns the warnings as ``[{"code", "field", "message"}]``.
@@ -440,3 +441,40 @@ COM_EXCURSION_L0 = Range(
     "com_excursion", "l0", None, None, 0.15, None,
     "the COM rises and falls 4-5 cm in a walking stride (Perry & Burnfield 2010), about "
     "0.05 l0; above 0.15 l0 the model bounces as no walker does")
+
+
+def _legs_text(values, fmt: str = ".3g", unit: str = "") -> str:
+    return ", ".join(f"{leg} {v:{fmt}}{unit}" for leg, v in values.items())
+
+
+def check_gait_outputs(outputs) -> list[Finding]:
+    """Warnings of a fitted (or solved) gait's SPEC section 6 outputs (non-dimensional) against
+    the walking ranges above: COP travel (:data:`COP_TRAVEL_L0`, codes ``cop_backwards``,
+    ``cop_off_foot``), touchdown angles (:data:`TD_ANGLE_RAD`, ``td_angle_range``) and the COM's
+    vertical excursion (:data:`COM_EXCURSION_L0`, ``com_bounce``).  Fields are output names."""
+    out: list[Finding] = []
+    cop = outputs.get("cop_displacement") or {}
+    back = {leg: v for leg, v in cop.items() if COP_TRAVEL_L0.warn_below is not None
+            and v < COP_TRAVEL_L0.warn_below - 1e-3}
+    if back:
+        out.append(Finding("cop_backwards", "warning", "cop_displacement",
+                           f"the COP travels backwards under the foot: p(LO) - p(TD) "
+                           f"{_legs_text(back)} l0 (see COP_TRAVEL_L0)"))
+    off = {leg: abs(v) for leg, v in cop.items() if abs(v) > COP_TRAVEL_L0.warn_above}
+    if off:
+        out.append(Finding("cop_off_foot", "warning", "cop_displacement",
+                           f"the COP moves {_legs_text(off)} l0 under the foot (|p(LO) - p(TD)|), "
+                           f"more than a foot length ({FOOT_LENGTH:g} l0)"))
+    td = outputs.get("theta_td") or {}
+    odd = {leg: math.degrees(v) for leg, v in td.items() if TD_ANGLE_RAD.level(v)}
+    if odd:
+        out.append(Finding("td_angle_range", "warning", "theta_td",
+                           f"touchdown angles {_legs_text(odd, '.1f', ' deg')} outside "
+                           f"{math.degrees(TD_ANGLE_RAD.warn_below):.0f}-"
+                           f"{math.degrees(TD_ANGLE_RAD.warn_above):.0f} deg"))
+    ce = outputs.get("com_excursion")
+    if ce is not None and COM_EXCURSION_L0.level(ce):
+        out.append(Finding("com_bounce", "warning", "com_excursion",
+                           f"COM vertical excursion {ce:.3g} l0, above "
+                           f"{COM_EXCURSION_L0.warn_above:g} l0 (walkers: ~0.05 l0)"))
+    return out

@@ -33,6 +33,7 @@ import numpy as np
 
 from slipfit.models import plausibility as pl
 from slipfit.models.case import ApexState
+from slipfit.models.laws import TOUCHDOWN_LAWS
 from slipfit.models.params import ModelConfig, Params
 from slipfit.models.simulate import Gait, simulate
 from slipfit.models.status import Status
@@ -89,7 +90,9 @@ def _data_warnings(doc: Mapping[str, Any]) -> list[dict[str, str]]:
                                         f"{POOR_R2:g}): " + ", ".join(poor)))
     bounds = doc.get("at_bounds") or []
     if bounds:
-        bounds = sorted(bounds, key=lambda b: not str(b.get("param", "")).startswith("td_angle"))
+        # the touchdown laws' parameters first (their records): an angle at its bound matters most
+        td = {p.name for law in TOUCHDOWN_LAWS.values() for p in law.params}
+        bounds = sorted(bounds, key=lambda b: str(b.get("param", "")).split(".")[0] not in td)
         out.append(_w("at_bound", "stopped by their fit bounds (the data pull them further): "
                                   + ", ".join(f"{b['param']} = {b['value']:.4g} at its {b['side']} "
                                               f"bound" for b in bounds)))
@@ -102,28 +105,7 @@ def _data_warnings(doc: Mapping[str, Any]) -> list[dict[str, str]]:
 
 
 def _gait_warnings(outputs: Mapping[str, Any], gait: Gait | None) -> list[dict[str, str]]:
-    out = []
-    cop = outputs.get("cop_displacement") or {}
-    back = {leg: v for leg, v in cop.items() if pl.COP_TRAVEL_L0.warn_below is not None
-            and v < pl.COP_TRAVEL_L0.warn_below - 1e-3}
-    if back:
-        out.append(_w("cop_backwards", f"the COP travels backwards under the foot: p(LO) - p(TD) "
-                                       f"{_legs_text(back)} l0 (see COP_TRAVEL_L0)"))
-    off = {leg: abs(v) for leg, v in cop.items() if abs(v) > pl.COP_TRAVEL_L0.warn_above}
-    if off:
-        out.append(_w("cop_off_foot", f"the COP moves {_legs_text(off)} l0 under the foot "
-                                      f"(|p(LO) - p(TD)|), more than a foot length "
-                                      f"({pl.FOOT_LENGTH:g} l0)"))
-    td = outputs.get("theta_td") or {}
-    odd = {leg: math.degrees(v) for leg, v in td.items() if pl.TD_ANGLE_RAD.level(v)}
-    if odd:
-        out.append(_w("td_angle_range", f"touchdown angles {_legs_text(odd, '.1f', ' deg')} "
-                                        f"outside {math.degrees(pl.TD_ANGLE_RAD.warn_below):.0f}-"
-                                        f"{math.degrees(pl.TD_ANGLE_RAD.warn_above):.0f} deg"))
-    ce = outputs.get("com_excursion")
-    if ce is not None and pl.COM_EXCURSION_L0.level(ce):
-        out.append(_w("com_bounce", f"COM vertical excursion {ce:.3g} l0, above "
-                                    f"{pl.COM_EXCURSION_L0.warn_above:g} l0 (walkers: ~0.05 l0)"))
+    out = [_w(f.code, f.message) for f in pl.check_gait_outputs(outputs)]
     if gait is None or not gait.ok:
         return out
     unloaded, fx_peak = {}, {}
