@@ -16,8 +16,10 @@ Every name the registries define is generated, never written twice: COP and touc
 unit kinds), the COP laws' data fields (``LawData.schema``, e.g. the ``measured`` law's
 ``cop_profile``), apex fields, output/target names (the records of :mod:`slipfit.models.outputs`,
 with their SI units),
-curve units and axes, fit option names, solve option fields and their types.  Ranges and physics
-are not in the schemas (they stay with :class:`~slipfit.models.params.ParamSpec`, the subject's
+curve units and axes, fit option names, solve option fields and their types.  The nodes the
+registries define are made by :func:`slipfit.models.schema.registry_node` (tagged
+``x-registry``), which also refreshes them from the live registries when a user registers a law
+(:func:`slipfit.models.laws.register_cop_law`).  Ranges and physics are not in the schemas (they stay with :class:`~slipfit.models.params.ParamSpec`, the subject's
 own checks and :mod:`slipfit.models.plausibility`).
 
 ``python -m slipfit.schemagen`` rewrites the shipped files; ``--check`` exits 1 if they differ
@@ -33,6 +35,8 @@ import typing
 from pathlib import Path
 from typing import Any
 
+from slipfit.models.schema import registry_node
+
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 SCHEMA_DIR = Path(__file__).resolve().parent / "schemas"
 
@@ -40,30 +44,13 @@ NUMBER = {"type": "number"}
 NUMBER_OR_NULL = {"type": ["number", "null"], "x-expected": "a number"}
 
 
-def _per_leg_number(description: str) -> dict[str, Any]:
-    """A number for both legs, or ``{leg: number}``."""
-    return {"description": description, "x-expected": "a number or {leg: number}",
-            "anyOf": [{"type": "number"},
-                      {"type": "object", "minProperties": 1,
-                       "additionalProperties": {"type": "number"}}]}
-
-
-# ------------------------------------------------------------------------------- CASE
-def _law_names(laws) -> str:
-    return "; ".join(f"{name}: {law.description}" for name, law in laws.items())
-
-
 def _model_def() -> dict[str, Any]:
-    from slipfit.models.laws import COP_LAWS, TOUCHDOWN_LAWS
-
     return {
         "type": ["object", "null"], "x-expected": "an object {cop, touchdown, legs, symmetric}",
         "description": "the model's laws and legs (SPEC section 9)",
         "properties": {
-            "cop": {"enum": list(COP_LAWS),
-                    "description": "COP law (SPEC section 4): " + _law_names(COP_LAWS)},
-            "touchdown": {"enum": list(TOUCHDOWN_LAWS),
-                          "description": "touchdown law (SPEC section 5): " + _law_names(TOUCHDOWN_LAWS)},
+            "cop": registry_node("cop_law"),
+            "touchdown": registry_node("touchdown_law"),
             "legs": {"type": "array", "minItems": 2, "maxItems": 2,
                      "x-expected": "a list of two leg names",
                      "items": {"type": "string", "minLength": 1},
@@ -77,50 +64,12 @@ def _model_def() -> dict[str, Any]:
     }
 
 
-def _law_data_def(data) -> dict[str, Any]:
-    """A COP law's data field (:class:`slipfit.models.laws.LawData`): one value for both legs
-    or ``{leg: value}``, each of the record's own schema."""
-    from slipfit.models.schema import own_keys
-
-    value = dict(data.schema) if data.schema is not None else {}
-    words = value.get("x-expected", "a value")
-    per_leg: dict[str, Any] = {"type": "object", "minProperties": 1,
-                               "x-expected": f"{{leg: {words}}}", "additionalProperties": value}
-    own = own_keys(value)
-    if own:  # a per-leg object is told from one value by its keys (leg names, not the value's)
-        per_leg["propertyNames"] = {"not": {"enum": own}}
-    return {"description": f"{data.description} (COP law data; one for both legs or per leg)",
-            "x-expected": f"{words}, or {{leg: ...}}", "anyOf": [value, per_leg]}
-
-
 def _params_def() -> dict[str, Any]:
-    from slipfit.models.laws import LAW_DATA
-    from slipfit.models.paramspec import PARAM_SPECS
-
-    props = {}
-    for name, spec in PARAM_SPECS.items():
-        props[name] = _per_leg_number(f"{spec.description}; non-dimensional ({spec.kind}, SI unit "
-                                      f"{spec.si_unit})")
-    for name, data in LAW_DATA.items():
-        props[name] = _law_data_def(data)
-    return {"type": ["object", "null"], "x-expected": "an object {name: value or {leg: value}}",
-            "description": "model parameters, non-dimensional, angles in rad, and the COP laws' "
-                           "data fields (SPEC sections 1, 4, 9)",
-            "properties": props, "additionalProperties": False}
+    return registry_node("params")
 
 
 def _free_def(quantities: tuple[str, ...]) -> dict[str, Any]:
-    from slipfit.models.params import PARAM_NAMES
-
-    names = "|".join(sorted(PARAM_NAMES, key=len, reverse=True))
-    qs = "|".join(quantities)
-    return {"type": ["array", "null"], "x-expected": "a list of names",
-            "description": "free quantities: NAME (both legs), NAME.LEG, or " + ", ".join(quantities),
-            "items": {"type": "string", "pattern": f"^(({names})(\\.[^.,]+)?|{qs})$",
-                      "x-expected": "a name",
-                      "x-message": "free entry {value} ({path}) is not a parameter name ("
-                                   + ", ".join(PARAM_NAMES) + "), NAME.LEG, or "
-                                   + " or ".join(quantities)}}
+    return registry_node("free", {"x-quantities": list(quantities)})
 
 
 def _apex_def() -> dict[str, Any]:

@@ -68,11 +68,104 @@ def load_schema(name: str) -> dict[str, Any]:
     return json.loads(schema_path(name).read_text(encoding="utf-8"))
 
 
-@lru_cache(maxsize=None)
+# ------------------------------------------------------------------ nodes of the registries
+def _per_leg_number(description: str) -> dict[str, Any]:
+    """A number for both legs, or ``{leg: number}``."""
+    return {"description": description, "x-expected": "a number or {leg: number}",
+            "anyOf": [{"type": "number"},
+                      {"type": "object", "minProperties": 1,
+                       "additionalProperties": {"type": "number"}}]}
+
+
+def _law_data_def(data) -> dict[str, Any]:
+    """A COP law's data field (:class:`~slipfit.models.laws.LawData`): one value for both legs
+    or ``{leg: value}``, each of the record's own schema."""
+    value = dict(data.schema) if data.schema is not None else {}
+    words = value.get("x-expected", "a value")
+    per_leg: dict[str, Any] = {"type": "object", "minProperties": 1,
+                               "x-expected": f"{{leg: {words}}}", "additionalProperties": value}
+    own = own_keys(value)
+    if own:  # a per-leg object is told from one value by its keys (leg names, not the value's)
+        per_leg["propertyNames"] = {"not": {"enum": own}}
+    return {"description": f"{data.description} (COP law data; one for both legs or per leg)",
+            "x-expected": f"{words}, or {{leg: ...}}", "anyOf": [value, per_leg]}
+
+
+def registry_node(kind: str, node: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The schema node of ``kind`` made from the live registries, tagged ``x-registry``: the
+    generator (:mod:`slipfit.schemagen`) writes it into the shipped files, and :func:`validate`
+    refreshes it from the registries, so a law a user registers is valid input at once.
+
+    ``kind``: ``"cop_law"``, ``"touchdown_law"`` (names and descriptions of the law records),
+    ``"params"`` (every :class:`~slipfit.models.paramspec.ParamSpec` and COP law data field),
+    ``"free"`` (parameter names, NAME.LEG, and the node's ``x-quantities``)."""
+    from .laws import COP_LAWS, LAW_DATA, TOUCHDOWN_LAWS
+    from .paramspec import PARAM_NAMES, PARAM_SPECS
+
+    if kind in ("cop_law", "touchdown_law"):
+        laws, what = (COP_LAWS, "COP law (SPEC section 4)") if kind == "cop_law" else \
+            (TOUCHDOWN_LAWS, "touchdown law (SPEC section 5)")
+        return {"x-registry": kind, "enum": list(laws), "description": what + ": " + "; ".join(
+            f"{name}: {law.description}" for name, law in laws.items())}
+    if kind == "params":
+        props = {name: _per_leg_number(f"{spec.description}; non-dimensional ({spec.kind}, SI "
+                                       f"unit {spec.si_unit})") for name, spec in PARAM_SPECS.items()}
+        props.update({name: _law_data_def(data) for name, data in LAW_DATA.items()})
+        return {"x-registry": kind, "type": ["object", "null"],
+                "x-expected": "an object {name: value or {leg: value}}",
+                "description": "model parameters, non-dimensional, angles in rad, and the COP "
+                               "laws' data fields (SPEC sections 1, 4, 9)",
+                "properties": props, "additionalProperties": False}
+    if kind == "free":
+        quantities = list((node or {}).get("x-quantities") or [])
+        names = "|".join(sorted(PARAM_NAMES, key=len, reverse=True))
+        qs = "|".join(quantities)
+        return {"x-registry": kind, "x-quantities": quantities, "type": ["array", "null"],
+                "x-expected": "a list of names",
+                "description": "free quantities: NAME (both legs), NAME.LEG, or " + ", ".join(quantities),
+                "items": {"type": "string", "pattern": f"^(({names})(\\.[^.,]+)?|{qs})$",
+                          "x-expected": "a name",
+                          "x-message": "free entry {value} ({path}) is not a parameter name ("
+                                       + ", ".join(PARAM_NAMES) + "), NAME.LEG, or "
+                                       + " or ".join(quantities)}}
+    raise KeyError(f"no registry node {kind!r}")
+
+
+def _live(node: Any) -> Any:
+    """``node`` with every ``x-registry`` node made anew from the live registries."""
+    if isinstance(node, dict):
+        if "x-registry" in node:   # the registry's keys anew; the others (e.g. "type") as shipped
+            fresh = registry_node(node["x-registry"], node)
+            return {**node, **{k: fresh[k] for k in _REFRESHED[node["x-registry"]]}}
+        return {k: _live(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_live(v) for v in node]
+    return node
+
+
+#: The keys of each registry node that the live registries define.
+_REFRESHED = {"cop_law": ("enum", "description"), "touchdown_law": ("enum", "description"),
+              "params": ("properties",), "free": ("items", "description")}
+
+
+def _registry_key() -> tuple:
+    """Identity of the live registries (a validator is rebuilt when a law is (un)registered)."""
+    from .laws import COP_LAWS, LAW_DATA, TOUCHDOWN_LAWS
+    from .paramspec import PARAM_SPECS
+
+    return tuple(tuple((n, id(v)) for n, v in reg.items())
+                 for reg in (COP_LAWS, TOUCHDOWN_LAWS, PARAM_SPECS, LAW_DATA))
+
+
 def _validator(name: str):
+    return _validator_for(name, _registry_key())
+
+
+@lru_cache(maxsize=32)
+def _validator_for(name: str, key: tuple):
     import jsonschema
 
-    schema = load_schema(name)
+    schema = _live(load_schema(name))
     cls = jsonschema.validators.validator_for(schema)
     checker = cls.TYPE_CHECKER.redefine_many({
         # the Python API takes tuples, NumPy arrays and any mapping where JSON has arrays/objects

@@ -57,7 +57,7 @@ def store(tmp_path_factory):
     for name, obj in fits.items():
         write_json(str(d / "fits" / f"{name}.json"), obj)
     rows = [{"subject_id": "heel_1", "model": "tan", "status": "solved", "reason": ""},
-            {"subject_id": "s_fail", "model": "fixed", "status": "failed", "reason": CSV_REASON}]
+            {"subject_id": "s_fail", "model": "fixed", "status": str(bad.status), "reason": CSV_REASON}]
     for row, obj in zip(rows, fits.values()):
         for name, per in (obj["errors_pct"] or {}).items():
             for leg, v in per.items():
@@ -86,7 +86,8 @@ def test_report_writes_and_links_every_figure(store, tmp_path):
     for p in pngs:
         assert (d / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (d / p).stat().st_size > 5000
     # every fit is listed with its status; the failed one with its reason (CSV) and message (JSON)
-    assert re.search(r"\| s_fail \| fixed \| failed \| " + re.escape(CSV_REASON), md)
+    status = fits["s_fail__fixed"]["status"]   # a SPEC status: the closest a start came
+    assert re.search(r"\| s_fail \| fixed \| " + status + r" \| " + re.escape(CSV_REASON), md)
     assert fits["s_fail__fixed"]["message"] in md
     assert re.search(r"\| heel_1 \| tan \| solved \|", md)
     html = (d / "report.html").read_text()

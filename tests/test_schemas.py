@@ -104,3 +104,25 @@ def test_a_laws_data_field_validates_in_every_form_the_law_takes(cop):
     with pytest.raises(InputError) as exc:
         validate({"model": {"cop": cop}, "params": {data.name: {"R": {"phi": [0, 1]}, "L": one}}}, "case")
     assert exc.value.path.startswith(f"params.{data.name}.R")
+
+
+def test_a_law_a_user_registers_is_valid_input_at_once():
+    """The shipped schema lists the built-in laws; validation reads the live registries."""
+    from dataclasses import replace
+
+    from slipfit.models.laws import OMEGA2, register_cop_law, unregister_cop_law
+
+    law = replace(OMEGA2, name="omega2_schema_test", params=(replace(PARAM_SPECS["mu"], name="mu_st"),),
+                  stance_params=("mu_st",), easy_values={}, template_values={}, example_values={},
+                  walking_box={}, fit_start={}, plausible={})
+    case = {"model": {"cop": law.name}, "params": {"mu_st": 0.1}, "free": ["mu_st.R"]}
+    with pytest.raises(InputError):
+        validate(case, "case")
+    register_cop_law(law)
+    try:
+        assert law.name not in load_schema("case")["properties"]["model"]["properties"]["cop"]["enum"]
+        validate(case, "case")
+    finally:
+        unregister_cop_law(law.name)
+    with pytest.raises(InputError, match="mu_st"):
+        validate(case, "case")

@@ -199,8 +199,9 @@ def _empty_doc(wall_s: float) -> dict[str, Any]:
 def run_one(task: FitTask) -> dict[str, Any]:
     """Fit one task; returns its store document (see :mod:`slipfit.fits.cohort.store`).
 
-    The document is ``FitResult.to_dict()`` (or a stub without a gait) with ``status`` solved |
-    failed | timeout, ``message`` (the reason), ``subject_id``, ``subject`` (the subject's dict),
+    The document is ``FitResult.to_dict()`` (or a stub without a gait) with ``status`` a fit's
+    (solved, or the SPEC status of the start closest to a solution), timeout, or error (the fit
+    raised; with ``traceback``), ``message`` (the reason), ``subject_id``, ``subject`` (the subject's dict),
     ``model_variant``, ``fit_options`` (as given, before the timeout's IPOPT option) and ``batch``
     {``wall_s`` (s), ``timeout_s``, ``timeout_kind``, ``host``, ``pid``}.
     """
