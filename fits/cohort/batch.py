@@ -199,8 +199,9 @@ def _empty_doc(wall_s: float) -> dict[str, Any]:
 def run_one(task: FitTask) -> dict[str, Any]:
     """Fit one task; returns its store document (see :mod:`slipfit.fits.cohort.store`).
 
-    The document is ``FitResult.to_dict()`` (or a stub without a gait) with ``status`` solved |
-    failed | timeout, ``message`` (the reason), ``subject_id``, ``subject`` (the subject's dict),
+    The document is ``FitResult.to_dict()`` (or a stub without a gait) with ``status`` a fit's
+    (solved, or the SPEC status of the start closest to a solution), timeout, or error (the fit
+    raised; with ``traceback``), ``message`` (the reason), ``subject_id``, ``subject`` (the subject's dict),
     ``model_variant``, ``fit_options`` (as given, before the timeout's IPOPT option) and ``batch``
     {``wall_s`` (s), ``timeout_s``, ``timeout_kind``, ``host``, ``pid``}.
     """
@@ -224,9 +225,9 @@ def run_one(task: FitTask) -> dict[str, Any]:
         doc["status"] = str(Status.TIMEOUT)
         # the wall time goes to batch.wall_s: the message stays the same from run to run
         doc["message"] = f"timeout: the fit ran over its {task.timeout_s:g} s budget and was stopped"
-    except Exception as exc:  # a fit that throws is a failed fit, not a failed batch
+    except Exception as exc:  # a fit that throws is an "error" fit (refit by a rerun), not a failed batch
         doc = _empty_doc(time.perf_counter() - t0)
-        doc["status"] = str(Status.FAILED)
+        doc["status"] = str(Status.ERROR)
         doc["message"] = f"exception {type(exc).__name__}: {exc}"
         doc["traceback"] = traceback.format_exc()
     doc["subject_id"] = subject.id

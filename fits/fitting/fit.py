@@ -43,6 +43,9 @@ warm : FitResult
     A previous fit of the same structure whose trajectory seeds the first start.
 identifiability : bool
     Compute the identifiability of the free parameters (default True).
+progress : callable
+    Called with each start's record as it finishes (e.g. a progress bar); not part of the
+    fit's configuration.
 """
 from __future__ import annotations
 
@@ -53,7 +56,7 @@ from slipfit.models.jsonio import jsonable
 from slipfit.models.laws import walking_box
 from slipfit.models.params import PARAM_SPECS, ModelConfig, Params
 from slipfit.ocp.solve import GaitProblem
-from slipfit.models.status import Status
+from slipfit.models.status import Status, closest_to_solved
 
 from ..subjects.subject import Subject
 
@@ -127,12 +130,13 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
         base = warm.best
     records = run_multistart(problem, objective, free, params, n_starts=cfg.starts, seed=cfg.seed,
                              method=cfg.start_method, base=base, fallback=cfg.fallback,
-                             gait_default=cfg.apex_speed)
+                             gait_default=cfg.apex_speed, progress=options.get("progress"))
     solved = [r for r in records if r.status == Status.SOLVED]
     notes = list(objective.dropped)
     if not solved:
         msg = "every start failed: " + "; ".join(f"start {r.index}: {r.reason}" for r in records)
-        return FitResult(Status.FAILED, msg, subj, cfg, None, objective, records, [], None,
+        status = closest_to_solved(r.solver_status for r in records)  # a SPEC status
+        return FitResult(status, msg, subj, cfg, None, objective, records, [], None,
                          time.perf_counter() - t0, notes, free)
     best = min(solved, key=lambda r: r.objective)
     optima = distinct_optima(records, free)

@@ -24,7 +24,7 @@ import math
 import time
 import warnings
 from dataclasses import dataclass, field, replace
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from scipy.stats import qmc
@@ -67,12 +67,15 @@ class StartRecord:
     solves: list[dict[str, Any]] = field(default_factory=list)
     """``[{"solve": what, "ipopt": options}]``: every solve of the fit NLP this start made, with
     the IPOPT options it ran with (:class:`~slipfit.fits.fitting.options.SolveLog`)."""
+    solver_status: Status | None = None
+    """A failed start: the SPEC status of its last solve (None: it never reached the solver)."""
 
     def to_dict(self) -> dict[str, Any]:
         return {"index": self.index, "start": dict(self.start), "status": str(self.status),
                 "objective": self.objective, "values": self.values, "reason": self.reason,
                 "wall_s": self.wall_s, "iterations": self.iterations, "fallback": self.fallback,
-                "solves": [{"solve": e["solve"], "ipopt": dict(e["ipopt"])} for e in self.solves]}
+                "solves": [{"solve": e["solve"], "ipopt": dict(e["ipopt"])} for e in self.solves],
+                "solver_status": None if self.solver_status is None else str(self.solver_status)}
 
 
 def sample_starts(free: Sequence[FreeVar], n: int, seed: int = 0, method: str = "sobol") -> np.ndarray:
@@ -205,7 +208,7 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
     if not r.solved:
         return StartRecord(index, start, Status.FAILED, reason="; then ".join(reasons), iterations=iters,
                            wall_s=time.perf_counter() - t0, fallback=used_fallback,
-                           solves=log.entries)
+                           solves=log.entries, solver_status=Status(r.status))
     return _solved_record(objective, free, r, index, start, t0, iters, log, used_fallback)
 
 
@@ -234,8 +237,10 @@ def distinct_optima(records: Sequence[StartRecord], free: Sequence[FreeVar], rel
 
 def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Params, *, n_starts: int = 8,
                    seed: int = 0, method: str = "sobol", base=None, fallback: bool = False,
-                   gait_default: float | None = None) -> list[StartRecord]:
-    """Every start of a fit, in order (deterministic for a given seed).
+                   gait_default: float | None = None,
+                   progress: Callable[[StartRecord], Any] | None = None) -> list[StartRecord]:
+    """Every start of a fit, in order (deterministic for a given seed); ``progress`` (optional) is
+    called with each start's record as it finishes.
 
     Without ``base`` (a solved fit of the same structure), start 0 is the template gait of
     :mod:`slipfit.fits.fitting.startgait` continued to the subject's data (if that fails: the given start
@@ -268,12 +273,16 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
                 best, best_obj = rec.result, rec.objective
             rows = rows[1:]  # the given start values were start 0: not again
         records.append(rec)
+        if progress is not None:
+            progress(rec)
     seed_of = _exploration_base(problem, best)
     for row in rows:
         i = len(records)
         rec = solve_start(problem, objective, free, row, base_params, base=seed_of, fallback=fallback,
                           index=i, gait_default=gait_default, best_objective=best_obj)
         records.append(rec)
+        if progress is not None:
+            progress(rec)
         if rec.status == Status.SOLVED and rec.objective < best_obj:
             best, best_obj = rec.result, rec.objective
             seed_of = _exploration_base(problem, best)
