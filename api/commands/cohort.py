@@ -58,7 +58,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--seed", type=int, default=0, help="batch seed (default 0)")
     p.add_argument("--timeout", type=float, default=None, metavar="S", help="per-fit wall-time budget, s (default none)")
     p.add_argument("--subjects", default=None, metavar="ID1,ID2", help="only these subject ids")
-    p.add_argument("--identifiability", action="store_true", help="compute the free parameters' identifiability")
+    p.add_argument("--no-identifiability", dest="identifiability", action="store_false",
+                   help="skip the free parameters' identifiability (on by default)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p

@@ -169,7 +169,7 @@ class CohortRun:
 
 
 def build_tasks(subjects: Sequence[Subject], models: Sequence[str], *, starts: int = 8, seed: int = 0,
-                timeout_s: float | None = None, identifiability: bool = False,
+                timeout_s: float | None = None, identifiability: bool = True,
                 solve_options: Mapping[str, Any] | None = None,
                 variants: Mapping[str, Mapping[str, Any]] | None = None) -> list[FitTask]:
     """One validated :class:`FitTask` per (variant, subject), variant-major.  ValueError (naming
@@ -212,7 +212,7 @@ def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: 
                models: str | Sequence[str] = (FIT_DEFAULT_COP,), *, workers: int = 1, scheduler: Any = None,
                starts: int = 8, seed: int = 0, timeout_s: float | None = None,
                subject_ids: Sequence[str] | str | None = None, progress: bool = True,
-               identifiability: bool = False, solve_options: Mapping[str, Any] | None = None,
+               identifiability: bool = True, solve_options: Mapping[str, Any] | None = None,
                variants: Mapping[str, Mapping[str, Any]] | None = None,
                summary: bool = True) -> CohortRun:
     """Fit every (subject, variant) pair of a cohort into the folder ``out``.

@@ -19,6 +19,9 @@ from ..subjects.subject import Subject
 
 #: The thesis' six spatio-temporal targets (sec. 4.3.1): step length, single and double support.
 SPATIOTEMPORAL_TARGETS = list(SPATIOTEMPORAL_OUTPUTS)
+#: A variant's targets: the six and the measured touchdown angles (data, when a subject has
+#: them; the walking speed enters through the fit's ``walking_speed`` option).
+VARIANT_TARGETS = SPATIOTEMPORAL_TARGETS + ["theta_td"]
 
 
 def law_variants() -> dict[str, dict[str, Any]]:
@@ -36,7 +39,7 @@ def law_variants() -> dict[str, dict[str, Any]]:
         params = {**SPRING_TEMPLATE, **dict(cop.fit_start), **dict(td.fit_start)}
         free = ["k", *cop.fit_free_names, *td.fit_free_names, "apex_speed"]
         out[name] = dict(model={"cop": cop.name, "touchdown": td.name}, params=params, free=free,
-                         targets=SPATIOTEMPORAL_TARGETS)
+                         targets=VARIANT_TARGETS)
     return out
 
 
@@ -89,7 +92,7 @@ def _per_leg(free: Sequence[str], legs: Sequence[str], symmetric: bool) -> list[
 
 
 def subject_options(subject: Subject, variant: str, *, starts: int = 8, seed: int = 0,
-                    identifiability: bool = False, solve_options: Mapping[str, Any] | None = None,
+                    identifiability: bool = True, solve_options: Mapping[str, Any] | None = None,
                     variants: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
     """The :func:`slipfit.fits.fitting.fit.fit` options of one subject and model variant.
 

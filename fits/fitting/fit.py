@@ -57,11 +57,13 @@ from slipfit.models.status import Status
 
 from ..subjects.subject import Subject
 
+from .dof import degrees_of_freedom, fixed_by_periodicity
 from .identifiability import identifiability_of
 from .multistart import LOG_UNIFORM, FreeVar, distinct_optima, run_multistart
-from .objective import FitObjective
-from .options import FitConfig, resolve_config
-from .result import FitResult
+from .objective import FitObjective, walking_speed_of
+from .options import STABILITY_SELECT_RATIO, FitConfig, resolve_config
+from .plausibility import PlausibilityTerms
+from .result import FitResult, gait_stability
 
 
 def _free_vars(cfg: FitConfig, config: ModelConfig, params: Params) -> list[FreeVar]:
@@ -103,9 +105,15 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
     subj = subject if isinstance(subject, Subject) else Subject.from_dict(subject)
     cfg = resolve_config(subj, options)
     config = ModelConfig.from_dict(cfg.model)
-    objective = FitObjective.from_subject(subj, cfg.weights, cfg.targets)
     params = Params.from_dict(cfg.params, config.legs, symmetric=config.symmetric)
     free = _free_vars(cfg, config, params)
+    plaus = PlausibilityTerms.build(
+        cfg.plausibility, config, config.legs, leg_length_m=subj.leg_length_m,
+        free={(f.name, f.leg or config.legs[0]) for f in free if f.name != "apex_speed"},
+        measured_td=(subj.targets or {}).get("theta_td") or (subj.params or {}).get("td_angle"),
+        walking_speed=walking_speed_of(subj) if cfg.walking_speed == "equality" else None)
+    objective = FitObjective.from_subject(subj, cfg.weights, cfg.targets,
+                                          walking_speed=cfg.walking_speed, plausibility=plaus)
     # clip start values into the bounds (a measured value may sit outside)
     upd = {}
     for f in free:
@@ -130,24 +138,59 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
                              gait_default=cfg.apex_speed)
     solved = [r for r in records if r.status == Status.SOLVED]
     notes = list(objective.dropped)
+    dof = degrees_of_freedom(config, [f.label for f in free], cfg.free, objective)
+    if dof["warning"]:
+        notes.append(dof["warning"])
     if not solved:
         msg = "every start failed: " + "; ".join(f"start {r.index}: {r.reason}" for r in records)
-        return FitResult(Status.FAILED, msg, subj, cfg, None, objective, records, [], None,
-                         time.perf_counter() - t0, notes, free)
-    best = min(solved, key=lambda r: r.objective)
+        res = FitResult(Status.FAILED, msg, subj, cfg, None, objective, records, [], None,
+                        time.perf_counter() - t0, notes, free)
+        res.dof = dof
+        return res
+    best, stability, why = _select(solved, cfg.stability)
     optima = distinct_optima(records, free)
     res = FitResult(Status.SOLVED, f"best of {len(solved)}/{len(records)} solved starts (start "
-                    f"{best.index}, objective {best.objective:.4g}); {best.reason}", subj, cfg,
+                    f"{best.index}, objective {best.objective:.4g}{why}); {best.reason}", subj, cfg,
                     best.result, objective, records, optima, None, 0.0, notes, free)
+    res.dof = dof
+    res.stability = stability
+    if plaus.checks:
+        res.plausibility = plaus.margins(best.result.gait, best.result.params)
+        if not res.plausibility["inside"]:
+            notes.append("the re-simulated gait is outside the plausibility bounds: "
+                         + ", ".join(res.plausibility["violated"]))
     if cfg.identifiability:
         try:
-            res.identifiability = identifiability_of(best.result, objective, free)
+            res.identifiability = identifiability_of(best.result, objective, free,
+                                                     eliminate=fixed_by_periodicity(config, cfg.free))
             if res.identifiability.get("warning"):
                 notes.append(res.identifiability["warning"])
         except Exception as exc:  # pragma: no cover - diagnostics must not sink a fit
             res.identifiability = {"warning": f"identifiability failed: {exc}", "params": {}}
     res.wall_s = time.perf_counter() - t0
     return res
+
+
+def _select(solved: list, mode: str) -> tuple[Any, dict | None, str]:
+    """The best start, its stability record (None with ``mode="off"``) and a note.
+
+    ``"report"``: the lowest objective.  ``"select"``: among the distinct solutions within
+    :data:`~slipfit.fits.fitting.options.STABILITY_SELECT_RATIO` of the lowest objective, the one
+    with the smallest largest |eigenvalue| of the apex return map (a stable one if any)."""
+    best = min(solved, key=lambda r: r.objective)
+    if mode == "off":
+        return best, None, ""
+    if mode == "report":
+        return best, gait_stability(best.result), ""
+    near = [r for r in solved if r.objective <= STABILITY_SELECT_RATIO * best.objective + 1e-12]
+    scored = [(r, gait_stability(r.result)) for r in near]
+    ok = [(r, st) for r, st in scored if st.get("spectral_radius") is not None]
+    if not ok:
+        return best, scored[0][1] if scored else gait_stability(best.result), ""
+    r, st = min(ok, key=lambda t: (t[1]["spectral_radius"], t[0].objective))
+    why = "" if r is best else (f"; the most stable of {len(near)} within "
+                                f"{STABILITY_SELECT_RATIO}x the lowest objective {best.objective:.4g}")
+    return r, st, why
 
 
 def fit_dict(subject: Mapping[str, Any], **options: Any) -> dict[str, Any]:

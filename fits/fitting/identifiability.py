@@ -174,13 +174,18 @@ def _ift_function(nlp, objective: FitObjective, keys: list) -> ca.Function:
     return fn
 
 
-def ift_jacobian(result, objective: FitObjective, free: list[FreeVar]) -> dict[str, Any]:
+def ift_jacobian(result, objective: FitObjective, free: list[FreeVar],
+                 eliminate: Sequence[str] = ()) -> dict[str, Any]:
     """d(outputs)/d(free) of the periodic gait at a solution, by the implicit function theorem.
 
     The equality constraints and active inequalities g(w, theta) = 0 of the NLP define the
     trajectory w as a function of the free quantities theta; dw/dtheta = -g_w^+ g_theta
     (least squares), dy/dtheta = y_theta + y_w dw/dtheta.  Outputs: the spatio-temporal targets,
-    and the weighted GRF/power residuals of the objective's curves."""
+    and the weighted GRF/power residuals of the objective's curves.  ``eliminate``: labels of
+    free quantities the constraints themselves fix (the apex speed of a gait whose vx
+    periodicity is imposed, :func:`slipfit.fits.fitting.dof.fixed_by_periodicity`): they are
+    part of w, not columns (as columns they would be held fixed while the periodicity moves
+    them, and the least squares would average two incompatible responses)."""
     nlp = result.nlp
     keys = list(objective.target_keys)
     fn = _ift_function(nlp, objective, keys)
@@ -193,6 +198,7 @@ def ift_jacobian(result, objective: FitObjective, free: list[FreeVar]) -> dict[s
     active = (nlp.lbg == nlp.ubg) | ((np.abs(lam_g) > 1e-9) & (
         (np.abs(g - nlp.lbg) < 1e-7) | (np.abs(g - nlp.ubg) < 1e-7)))
     theta_idx = []
+    free = [f for f in free if f.label not in set(eliminate)]
     for f in free:
         if f.name == "apex_speed":
             theta_idx.append(nlp.layout.apex_vx.start)
@@ -213,15 +219,20 @@ def ift_jacobian(result, objective: FitObjective, free: list[FreeVar]) -> dict[s
     if active.sum() < len(w_idx):
         note += " (under-determined: minimum-norm response)"
     th = np.array([x[i] for i in theta_idx])
-    return {"J": J, "y": y, "theta": th, "J_curves": Jc, "note": note}
+    return {"J": J, "y": y, "theta": th, "J_curves": Jc, "note": note,
+            "labels": [f.label for f in free], "eliminated": list(eliminate)}
 
 
-def identifiability_of(result, objective: FitObjective, free: list[FreeVar]) -> dict[str, Any]:
+def identifiability_of(result, objective: FitObjective, free: list[FreeVar],
+                       eliminate: Sequence[str] = ()) -> dict[str, Any]:
     """Identifiability of the free quantities from the fit's data (targets and curves).
 
     Rows: relative spatio-temporal sensitivities d(y/y)/d(p/p), and the curve residuals'
-    sensitivities to p/p (already scaled by the data's standard deviation and the weights)."""
-    d = ift_jacobian(result, objective, free)
+    sensitivities to p/p (already scaled by the data's standard deviation and the weights).
+    ``eliminate``: free quantities fixed by the constraints (see :func:`ift_jacobian`), reported
+    as ``eliminated``, not as columns."""
+    d = ift_jacobian(result, objective, free, eliminate)
+    free = [f for f in free if f.label not in set(eliminate)]
     keys = list(objective.target_keys)
     names = [f"{n}.{l}" if l else n for n, l in keys]
     Jr = relative_jacobian(d["J"], d["y"], d["theta"]) if keys else np.zeros((0, len(free)))
@@ -243,4 +254,6 @@ def identifiability_of(result, objective: FitObjective, free: list[FreeVar]) -> 
         extra = ("from the spatio-temporal targets alone, " + so["warning"]) if so.get("warning") else ""
         ident["warning"] = (ident["warning"] + "; " + extra) if ident["warning"] else extra
     ident["output_names"] = names[:len(keys)] + ([f"{Jc.shape[0]} curve residuals"] if Jc.shape[0] else [])
+    ident["eliminated"] = {lab: "fixed by periodicity (a function of the parameters, not a "
+                                "column)" for lab in eliminate}
     return ident

@@ -14,6 +14,13 @@ Terms (each dropped where the subject has no data or its weight is 0):
 - stance-time factor (SPEC sec. 7): w ((T_stance(model) - T_stance(data)) / T_stance(data))^2 per
   leg whose curve is on a time axis.
 - power (``p`` total = Fx vx + Fy vy, ``p_vertical`` = Fy vy), treated like GRF curves.
+- the walking speed (``walking_speed`` of :meth:`FitObjective.from_subject`): the subject's
+  ``speed_mps`` (SPEC sec. 9: stride length / stride time, never the apex speed) is a target
+  (``"target"``, default; weight ``weights["speed"]``, else the spatio-temporal weight), an
+  equality of the NLP's walking speed (``"equality"``, a plausibility term below) or unused
+  (``"off"``).
+- plausibility (:mod:`.plausibility`): constraints the hook adds to the NLP, their bounds NLP
+  parameters like the data.
 
 Every data value and weight is an NLP parameter (``hook_values``), so one built NLP serves
 every subject whose data has the same STRUCTURE (:attr:`FitObjective.key`).
@@ -30,6 +37,7 @@ import numpy as np
 from slipfit.models.outputs import fitted_outputs
 
 from ..subjects.subject import Subject
+from .plausibility import PlausibilityTerms
 
 #: Outputs a fit's objective uses when a subject gives them: the output records the NLP
 #: expresses and marks as fitted (:func:`slipfit.models.outputs.fitted_outputs`).
@@ -65,6 +73,9 @@ class FitKey(str):
 TARGETS = FitKey("targets")
 TARGET_WEIGHTS = FitKey("target_weights")
 
+
+#: How a fit uses the subject's walking speed (see the module docstring).
+WALKING_SPEED_MODES = ("target", "equality", "off")
 
 #: Default weights (per term family; a target name overrides its family weight).
 DEFAULT_WEIGHTS: dict[str, float] = {"spatiotemporal": 1.0, "grf": 0.5, "stance_time": 1.0,
@@ -184,25 +195,39 @@ class FitObjective:
     dropped: list[str] = field(default_factory=list)
     weights: dict[str, float] = field(default_factory=dict)
     spread_factors: dict[str, float] = field(default_factory=dict)  # "name.leg" -> weight factor
+    plausibility: PlausibilityTerms | None = None
+    walking_speed: str = "target"
 
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_subject(cls, subject: Subject, weights: Mapping[str, float] | None = None,
                      targets: list[str] | None = None, legs_model: tuple[str, str] | None = None,
-                     scale: float = 1.0e3, n_sine: int = N_SINE) -> "FitObjective":
+                     scale: float = 1.0e3, n_sine: int = N_SINE, walking_speed: str = "target",
+                     plausibility: PlausibilityTerms | None = None) -> "FitObjective":
         """Objective of ``subject``: ``weights`` per family (``spatiotemporal``, ``grf``,
         ``stance_time``, ``power``) or per target name / ``grf.fy`` / ``grf.MP.fx`` style keys;
-        ``targets`` restricts the spatio-temporal targets used (default: all)."""
+        ``targets`` restricts the spatio-temporal targets used (default: all); ``walking_speed``
+        (:data:`WALKING_SPEED_MODES`) says how the subject's walking speed enters (the speed of
+        ``"equality"`` is a check of ``plausibility``, which the caller builds); ``plausibility``
+        adds its constraints to the NLP."""
+        if walking_speed not in WALKING_SPEED_MODES:
+            raise ValueError(f"walking_speed = {walking_speed!r}; choose one of {list(WALKING_SPEED_MODES)}")
         w = dict(DEFAULT_WEIGHTS)
         for k, v in (weights or {}).items():
             if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"weights.{k} = {v!r} must be a finite number >= 0")
             w[k] = float(v)
         nd = subject.nondimensional_targets()
+        speed = walking_speed_of(subject)
+        if speed is not None:
+            nd.pop("speed", None)
+            if walking_speed == "target":
+                nd["speed"] = speed
         keys, vals, wts, dropped = [], [], [], []
         for name in sorted(nd):
             if targets is not None and name not in targets and not (
-                    name == "step_frequency" and "cadence" in targets):
+                    name == "step_frequency" and "cadence" in targets) and not (
+                    name == "speed" and walking_speed == "target"):
                 continue
             if name not in SYMBOLIC_OUTPUTS:
                 dropped.append(f"target {name}: not expressible in the NLP (reported, not fitted)")
@@ -249,8 +274,11 @@ class FitObjective:
                     st_w[leg] = w.get(f"stance_time.{leg}", w["stance_time"])
         obj = cls(keys, np.array(vals), np.array(wts), curves, coef, cw, st_legs, st_vals, st_w,
                   scale, n_sine, dropped, w,
-                  {(f"{n}.{l}" if l else n): f for (n, l), f in factors.items()})
+                  {(f"{n}.{l}" if l else n): f for (n, l), f in factors.items()},
+                  plausibility, walking_speed)
         total = float(np.sum(obj.target_weights)) + sum(cw.values()) + sum(st_w.values())
+        if walking_speed == "equality" and speed is None:
+            raise ValueError("walking_speed = 'equality' needs the subject's speed_mps")
         if not keys and not curves:
             raise ValueError("targets: the subject has no target and no curve the fit can use")
         if total <= 0:
@@ -261,8 +289,9 @@ class FitObjective:
     @property
     def key(self) -> tuple:
         """Structure of the objective (hashable): same key -> same NLP."""
-        return ("fit-objective-v1", tuple(self.target_keys), tuple(self.curves),
-                tuple(self.stance_legs), self.scale, self.n_sine)
+        return ("fit-objective-v2", tuple(self.target_keys), tuple(self.curves),
+                tuple(self.stance_legs), self.scale, self.n_sine,
+                self.plausibility.key if self.plausibility is not None else None)
 
     def hook(self, sym) -> ca.SX:
         out = sym.spatiotemporal()
@@ -284,6 +313,8 @@ class FitObjective:
             Ts = out["stance_time"][leg]
             tpar = sym.parameter(FitKey("stance", leg), 2)  # (value, weight)
             J += tpar[1] * ((Ts - tpar[0]) / tpar[0]) ** 2
+        if self.plausibility is not None:
+            self.plausibility.hook(sym)
         return self.scale * J
 
     def _curve_mismatch(self, sym):
@@ -331,6 +362,8 @@ class FitObjective:
             hv[FitKey("w", leg, kf)] = self.curve_weights[key]
         for leg in self.stance_legs:
             hv[FitKey("stance", leg)] = [self.stance_values[leg], self.stance_weights[leg]]
+        if self.plausibility is not None:
+            hv.update(self.plausibility.hook_values())
         return hv
 
     def value(self, model_outputs: Mapping[str, Any], gait=None) -> float:
@@ -350,4 +383,19 @@ class FitObjective:
                                         "trapezoid-integrated, divided by the data variance",
                 "stance_time_terms": list(self.stance_legs), "weights": dict(self.weights),
                 "scale": self.scale, "dropped": list(self.dropped),
-                "spread_factors": dict(self.spread_factors)}
+                "spread_factors": dict(self.spread_factors), "walking_speed": self.walking_speed,
+                "constraints": [{"name": c.key, "label": c.label, "lower": c.lower, "upper": c.upper,
+                                 "unit": c.unit} for c in (self.plausibility.checks if self.plausibility else [])]}
+
+
+def walking_speed_of(subject: Subject) -> float | None:
+    """The subject's walking speed, non-dimensional: its ``speed_mps`` (SPEC sec. 9), else its
+    ``speed`` target; None when it has neither."""
+    sc = subject.scale
+    v = (subject.targets or {}).get("speed")
+    if subject.speed_mps:
+        if v and abs(float(v) / float(subject.speed_mps) - 1) > 1e-6:
+            raise ValueError(f"speed_mps = {subject.speed_mps!r} and targets.speed = {v!r} disagree "
+                             "(both are the walking speed, m/s): give one")
+        return float(subject.speed_mps) / sc.factor("speed")
+    return float(v) / sc.factor("speed") if v else None

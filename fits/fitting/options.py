@@ -30,6 +30,8 @@ from slipfit.models.laws import fit_default_model, walking_box
 from slipfit.models.params import ModelConfig
 
 from ..subjects.subject import Subject
+from .objective import WALKING_SPEED_MODES
+from .plausibility import PlausibilityOptions
 
 #: Start region of the quasi-random starts (``start_box="walking"``), non-dimensional: the
 #: spring's and every registered law's ``walking_box`` (:func:`slipfit.models.laws.walking_box`,
@@ -43,7 +45,14 @@ FIT_REGULARISATION = 1e-6
 
 _OPTION_NAMES = ("model", "free", "params", "apex_speed", "apex_speed_mps", "weights", "targets",
                  "starts", "seed", "start_method", "start_box", "apex_speed_bounds",
-                 "solve_options", "warm", "identifiability", "fallback")
+                 "solve_options", "warm", "identifiability", "fallback", "walking_speed",
+                 "plausibility", "stability")
+
+#: How a fit picks its best solution among the solved starts: ``"report"`` the lowest objective
+#: (its return map's largest |eigenvalue| reported), ``"select"`` the most stable of those within
+#: :data:`STABILITY_SELECT_RATIO` of the lowest objective, ``"off"`` no return map at all.
+STABILITY_MODES = ("report", "select", "off")
+STABILITY_SELECT_RATIO = 1.5
 
 #: Solve settings of a fit (overridable by ``solve_options``): a mesh fine enough that the
 #: re-simulation check rarely asks for a refinement, and an IPOPT iteration cap so that a start
@@ -184,11 +193,16 @@ class FitConfig:
     solve_options: dict[str, Any]
     identifiability: bool
     fallback: bool
+    walking_speed: str = "target"
+    plausibility: PlausibilityOptions = PlausibilityOptions()
+    stability: str = "report"
+    apex_speed_fixed: bool = False
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready copy, with ``ipopt_layers``: the merged IPOPT options of each kind of
         solve (:func:`ipopt_layers`)."""
         d = dict(self.__dict__)
+        d["plausibility"] = self.plausibility.to_dict()
         d["apex_speed_bounds"] = list(self.apex_speed_bounds)
         d["ipopt_layers"] = ipopt_layers(self.solve_options)
         return copy.deepcopy(d)
@@ -212,12 +226,16 @@ def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
         for name in config.law_params:
             if name not in params:
                 free.append(name)
-        free.append("apex_speed")
     validate_free(free, config, quantities=("apex_speed",))
     sc = subject.scale
     va = options.get("apex_speed")
     if va is None and options.get("apex_speed_mps") is not None:
         va = float(options["apex_speed_mps"]) / sc.factor("speed")
+    # the apex speed is an NLP variable unless the user fixes it (SPEC sec. 9): given a value
+    # and not listed in ``free``; the subject's speed_mps is the WALKING speed, data (objective)
+    apex_fixed = va is not None and "apex_speed" not in free
+    if not apex_fixed and "apex_speed" not in free:
+        free = list(free) + ["apex_speed"]
     if va is None:
         va = subject.speed_mps / sc.factor("speed") if subject.speed_mps else 0.35
     if not isinstance(va, (int, float)) or not math.isfinite(va) or va <= 0:
@@ -225,10 +243,19 @@ def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
     starts = int(options.get("starts", 8))
     if starts < 1:
         raise ValueError(f"starts = {starts} must be >= 1")
+    ws = options.get("walking_speed", "target")
+    if ws not in WALKING_SPEED_MODES:
+        raise ValueError(f"walking_speed = {ws!r}; choose one of {list(WALKING_SPEED_MODES)}")
+    if ws == "equality" and not (subject.speed_mps or (subject.targets or {}).get("speed")):
+        raise ValueError("walking_speed = 'equality' needs the subject's speed_mps")
+    stab = options.get("stability", "report")
+    if stab not in STABILITY_MODES:
+        raise ValueError(f"stability = {stab!r}; choose one of {list(STABILITY_MODES)}")
     return FitConfig(model, params, free, float(va), dict(options.get("weights") or {}),
                      options.get("targets"), starts, int(options.get("seed", 0)),
                      options.get("start_method", "sobol"), options.get("start_box", "walking"),
                      tuple(options.get("apex_speed_bounds", (0.6, 1.6))),
                      _fit_solve_options(options.get("solve_options")),
                      bool(options.get("identifiability", True)),
-                     bool(options.get("fallback", False)))
+                     bool(options.get("fallback", False)), ws,
+                     PlausibilityOptions.from_option(options.get("plausibility")), stab, apex_fixed)

@@ -23,6 +23,24 @@ from .multistart import free_values
 from .objective import FitObjective
 from .options import FitConfig
 
+def gait_stability(result) -> dict[str, Any]:
+    """Largest |eigenvalue| of the apex return map of a solved gait (thesis sec. 3.3;
+    :func:`slipfit.models.stability.return_map_eigenvalues`, central differences of the
+    event-driven simulator): ``{"spectral_radius", "eigenvalues" (|.|, descending), "stable",
+    "coordinates"}``, or the reason it is undefined (a perturbed gait falls within a stride)."""
+    from slipfit.models.stability import coordinate_names, return_map_eigenvalues
+
+    config = result.case.config
+    try:
+        ev = return_map_eigenvalues(config, result.params, result.apex)
+    except (RuntimeError, ValueError) as exc:
+        return {"spectral_radius": None, "eigenvalues": None, "stable": False,
+                "note": f"return map undefined: {exc}"}
+    mags = sorted((float(abs(v)) for v in ev), reverse=True)
+    return {"spectral_radius": mags[0], "eigenvalues": mags, "stable": bool(mags[0] < 1.0),
+            "coordinates": list(coordinate_names(config))}
+
+
 def param_si(name: str) -> tuple[str, Any]:
     """``(SI unit, conversion(value, scale))`` of parameter ``name``, from its ParamSpec's unit
     kind and :class:`slipfit.models.units.Scale` (k~ -> N/m, lengths -> m, speeds -> m/s)."""
@@ -50,6 +68,10 @@ class FitResult:
     wall_s: float = 0.0
     notes: list[str] = field(default_factory=list)
     free_vars: list = field(default_factory=list)
+    dof: dict | None = None
+    stability: dict | None = None
+    plausibility: dict | None = None
+    predictive_errors_pct: dict | None = None
 
     @property
     def solved(self) -> bool:
@@ -182,6 +204,53 @@ class FitResult:
         except ValueError:
             return None
 
+    def walking_speed(self) -> dict[str, Any] | None:
+        """The walking speed (stride length / stride time) of the fitted gait against the
+        subject's (m/s), the apex speed beside it, and how the fit used the datum."""
+        sc = self.subject.scale
+        data = self.subject.speed_mps or (self.subject.targets or {}).get("speed")
+        out: dict[str, Any] = {"mode": self.config.walking_speed, "data_mps": data,
+                               "apex_speed_fixed": self.config.apex_speed_fixed}
+        if self.gait is not None:
+            o = self.outputs()
+            out["model_mps"] = o["speed"] * sc.factor("speed")
+            out["apex_speed_mps"] = o["apex_speed"] * sc.factor("speed")
+            if data:
+                out["error_pct"] = 100 * (out["model_mps"] - data) / data
+        return out
+
+    def law_errors(self) -> dict[str, Any]:
+        """The thesis' law-parameter errors (Tables 4.3-4.6 report the touchdown angle's and the
+        COP displacement's): every fitted parameter against the value the subject gives for it
+        (``params``: a measured touchdown angle, an ingest's COP regression slope mu), the
+        touchdown angles and COP displacements against the subject's targets; signed %."""
+        if self.gait is None:
+            return {}
+        out: dict[str, Any] = {}
+        given = self.subject.params or {}
+        for f in self.free_vars:
+            if f.name == "apex_speed" or f.name not in given:
+                continue
+            v = given[f.name]
+            legs = [f.leg] if f.leg else list(self.params.legs)
+            for leg in legs:
+                d = v.get(leg) if isinstance(v, dict) else v
+                if d is None or not isinstance(d, (int, float)) or d == 0:
+                    continue
+                m = float(self.params.get(f.name, leg))
+                out.setdefault(f.name, {})[leg] = {"model": m, "subject": float(d),
+                                                   "error_pct": 100 * (m - d) / d}
+        o = self.outputs_si()
+        for name in ("theta_td", "cop_displacement"):
+            t = (self.subject.targets or {}).get(name)
+            if isinstance(t, dict):
+                for leg, d in t.items():
+                    m = o.get(name, {}).get(leg)
+                    if m is not None and d:
+                        out.setdefault(name, {})[leg] = {"model": float(m), "subject": float(d),
+                                                         "error_pct": 100 * (m - d) / d}
+        return out
+
     def solver_stats(self) -> dict[str, Any]:
         solved = [s for s in self.starts if s.status == Status.SOLVED]
         return {"wall_s": self.wall_s, "n_starts": len(self.starts), "n_solved": len(solved),
@@ -218,6 +287,12 @@ class FitResult:
             "at_bounds": self.at_bounds(),
             "error_explanation": self.explain_errors(),
             "fit_notes": list(self.notes),
+            "dof": self.dof,
+            "walking_speed": self.walking_speed(),
+            "law_errors_pct": self.law_errors(),
+            "stability": self.stability,
+            "plausibility": self.plausibility,
+            "predictive_errors_pct": self.predictive_errors_pct,
         })
         if self.best is not None:
             out["solver"]["wall_s_fit"] = self.wall_s

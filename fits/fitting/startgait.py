@@ -30,6 +30,7 @@ simulation from them has nothing to offer IPOPT.  Instead:
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any, Sequence
 
 import numpy as np
@@ -59,12 +60,39 @@ def _key(config: ModelConfig, params: Params, va: float) -> tuple:
     return (config, vals, data, round(va, 12))
 
 
-def template_params(base: Params, free_names: Sequence[str], config: ModelConfig | None = None) -> Params:
-    """``base`` with every free parameter name set to its template value (the records of
+def template_params(base: Params, names: Sequence[str], config: ModelConfig | None = None) -> Params:
+    """``base`` with every parameter in ``names`` set to its template value (the records of
     ``config``'s laws; of every registered law when ``config`` is None)."""
     values = template_values(config)
-    upd = {n: {leg: values[n] for leg in base.legs} for n in set(free_names) if n in values}
+    upd = {n: {leg: values[n] for leg in base.legs} for n in set(names) if n in values}
     return base.replace(upd)
+
+
+def continued_fixed(problem: GaitProblem, template: Params) -> dict[tuple[str, str], tuple[float, float]]:
+    """The FIXED parameters whose template value differs from the fit's: ``{(name, leg):
+    (template value, the fit's value)}``, continued along with the data (a measured 3 deg
+    touchdown angle is reached from the template's 20 deg, not started at)."""
+    free = set(problem.free)
+    target = problem.case.params
+    out = {}
+    for name in problem.case.config.used_params:
+        for leg in target.legs:
+            if (name, leg) in free or (problem.case.config.symmetric and (name, target.legs[0]) in free):
+                continue
+            a, b = float(template.get(name, leg)), float(target.get(name, leg))
+            if a != b:
+                out[(name, leg)] = (a, b)
+    return out
+
+
+def blend_params(params: Params, fixed: dict[tuple[str, str], tuple[float, float]], s: float) -> Params:
+    """``params`` with the continued fixed parameters at ``s`` (0: template, 1: the fit's)."""
+    if not fixed:
+        return params
+    upd: dict[str, dict[str, float]] = {}
+    for (name, leg), (a, b) in fixed.items():
+        upd.setdefault(name, {})[leg] = b if s >= 1.0 else (1 - s) * a + s * b
+    return params.replace(upd)
 
 
 def template_gait(config: ModelConfig, params: Params, apex_speed: float) -> GaitResult | None:
@@ -102,6 +130,8 @@ def gait_hook_values(objective: FitObjective, gait) -> dict[str, Any]:
         hv[FitKey("coef", leg, kf)] = curve_coefficients(t / t[-1], df[col].to_numpy(), objective.n_sine)
     for leg in objective.stance_legs:
         hv[FitKey("stance", leg)] = [float(out["stance_time"][leg]), objective.stance_weights[leg]]
+    if objective.plausibility is not None:  # bounds (and the speed equality) the gait meets
+        hv.update(objective.plausibility.relaxed_values(gait, gait.params))
     return hv
 
 
@@ -110,7 +140,7 @@ def blend_hook_values(h0: dict[str, Any], h1: dict[str, Any], s: float) -> dict[
     out = {}
     for k, v1 in h1.items():
         a, b = np.asarray(h0[k], float), np.asarray(v1, float)
-        term = FitKey.parse(k).term
+        term = FitKey.parse(k).term if str(k).startswith("fit:") else None
         if term == TARGETS.term:
             out[k] = np.where(a * b > 0, np.sign(b) * np.abs(a) ** (1 - s) * np.abs(b) ** s,
                               (1 - s) * a + s * b)
@@ -126,13 +156,15 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, template: 
                        ) -> tuple[GaitResult | None, str]:
     """Solve the fit NLP from ``template`` by target continuation (see the module docstring).
 
-    Starts at the template's parameters (fixed ones the subject's) and apex speed; at most
+    Starts at the template's parameters and apex speed (fixed parameters continued from their
+    template values to the fit's: :func:`continued_fixed`); at most
     :data:`CONTINUATION_MAX_SOLVES` solves, steps down to :data:`CONTINUATION_MIN_STEP`.  Returns
     the solved result at s = 1 (or None) and a one-line report.  ``careful``: every step uncapped, with
     :data:`CAREFUL_IPOPT`, verified to the tolerances and refined where it misses them (slower;
     the fallback when the fast path fails).  ``log`` records every solve with its IPOPT options."""
     log = log if log is not None else SolveLog()
     params, gait_value = template.params, float(template.apex.vx)
+    fixed = continued_fixed(problem, params)
     name = "careful target continuation" if careful else "target continuation"
     step_solve = _careful_step if careful else _fast_step
     h1 = objective.hook_values()
@@ -145,7 +177,8 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, template: 
     s, step, n = 0.0, 1.0, 1
     while s < 1.0 and n < CONTINUATION_MAX_SOLVES:
         nxt = min(1.0, s + step)
-        res, accepted, used = step_solve(problem, cur, next_gait_value(problem, cur, gait_value),
+        res, accepted, used = step_solve(problem, cur, blend_params(cur.params, fixed, nxt),
+                                         next_gait_value(problem, cur, gait_value),
                                          blend_hook_values(h0, h1, nxt), first=n == 1, log=log)
         n += used
         if accepted:
@@ -165,7 +198,8 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, template: 
         if not res.solved:
             return None, f"{name} reached s = 1; verification: {res.status}: {res.message}"
         cur = res
-    return cur, f"template gait + {name} ({n} solves)"
+    cont = f", continuing {', '.join(f'{n_}.{l}' for n_, l in fixed)}" if fixed else ""
+    return cur, f"template gait + {name}{cont} ({n} solves)"
 
 
 def next_gait_value(problem: GaitProblem, cur: GaitResult, gait_value: float) -> float:
@@ -175,11 +209,11 @@ def next_gait_value(problem: GaitProblem, cur: GaitResult, gait_value: float) ->
     return float(cur.apex.vx) if free else gait_value
 
 
-def _fast_step(problem: GaitProblem, cur: GaitResult, va: float, hv: dict[str, Any], *,
+def _fast_step(problem: GaitProblem, cur: GaitResult, params: Params, va: float, hv: dict[str, Any], *,
                first: bool, log: SolveLog) -> tuple[GaitResult, bool, int]:
     """One capped step on ``cur``'s mesh: ``(result, accepted, solves used)``."""
     # primal warm start only: stale duals of the previous targets cost more (measured)
-    res = log.solve(problem, "continuation jump" if first else "continuation step", cur.params, va,
+    res = log.solve(problem, "continuation jump" if first else "continuation step", params, va,
                     warm=cur, warm_duals=False, hook_values=hv, refinements=0,
                     ipopt=CONTINUATION_JUMP_IPOPT if first else CONTINUATION_STEP_IPOPT)
     ok = problem.converged(res)
@@ -188,16 +222,16 @@ def _fast_step(problem: GaitProblem, cur: GaitResult, va: float, hv: dict[str, A
     # IPOPT converged to a gait this mesh cannot represent: the step again on a mesh twice as
     # fine, from the failed step's re-simulated gait (the physical gait near the optimum) or, if
     # that fell, from the last accepted step; capped as a step
-    src = res if res.gait is not None and res.gait.ok else cur
+    src = res if res.gait is not None and res.gait.ok else replace(cur, params=params)
     res = log.refined(problem, "continuation step on a finer mesh", src, va, hook_values=hv,
                       ipopt=CONTINUATION_STEP_IPOPT)
     return res, problem.converged(res), 2
 
 
-def _careful_step(problem: GaitProblem, cur: GaitResult, va: float, hv: dict[str, Any], *,
+def _careful_step(problem: GaitProblem, cur: GaitResult, params: Params, va: float, hv: dict[str, Any], *,
                   first: bool, log: SolveLog) -> tuple[GaitResult, bool, int]:
     """One uncapped step, verified (mesh refined inside the solve if needed)."""
-    res = log.solve(problem, "careful continuation step", cur.params, va, warm=cur,
+    res = log.solve(problem, "careful continuation step", params, va, warm=cur,
                     warm_duals=False, hook_values=hv, ipopt=CAREFUL_IPOPT)
     return res, res.solved, 1
 
@@ -210,7 +244,9 @@ def first_start(problem: GaitProblem, objective: FitObjective, base: Params,
     Returns ``(result or None, template params, template apex speed, report)``; ``log`` records
     every solve of the fit NLP with its IPOPT options."""
     config = problem.case.config
-    tp = template_params(base, free_names, config)
+    # every parameter at its template value: the free ones start there, the fixed ones are
+    # continued from there to the fit's values (continued_fixed)
+    tp = template_params(base, config.used_params, config)
     reports = []
     speeds = [va for va in ([TEMPLATE_APEX_SPEED, gait_default] if apex_free else [gait_default])
               if va > 0 and math.isfinite(va)]

@@ -140,10 +140,13 @@ def stroke_cohort() -> list[Subject]:
     leg (MP = Table 4.2's "LP-MP" column); cadence {MP, LP} in steps/min, also keyed by the
     leading leg (60 / cadence_MP equals double_stance(LP leading) + single_stance(LP) in Table
     4.2).  speed_mps is Table 4.2's v_avg, mass Table 4.1's, leg length Table 4.2's (the
-    thesis non-dimensionalised Table 4.2 with its own l0, line 3159).  params: td_angle per leg
-    (rad, Table 4.2) as start values; model: {"legs": ["MP", "LP"], "symmetric": false}.
+    thesis non-dimensionalised Table 4.2 with its own l0, line 3159).  theta_td {MP, LP}: the
+    measured touchdown angles (rad, Table 4.2), a target (data), and the same values in params
+    (start values); model: {"legs": ["MP", "LP"], "symmetric": false}.  speed_mps is the
+    WALKING speed, a datum of every fit (``walking_speed`` option); several subjects' speeds
+    contradict their own steps (README; the flags say which), which the errors then show.
     Table 4.1's apex speed and leg length, demographics and inconsistency flags go into
-    provenance.  No speed target: several subjects' speeds contradict their steps (README).
+    provenance.
     """
     subjects = []
     for _, r in stroke_table().iterrows():
@@ -160,6 +163,8 @@ def stroke_cohort() -> list[Subject]:
                 "double_support": {"MP": float(r.double_stance_s_LP_MP), "LP": float(r.double_stance_s_MP_LP)},
                 "step_length": {"MP": float(r.step_length_m_LP_MP), "LP": float(r.step_length_m_MP_LP)},
                 "cadence": {"MP": float(r.cadence_spm_MP), "LP": float(r.cadence_spm_LP)},
+                # measured (Table 4.2): data, not start values (issue 12)
+                "theta_td": {"MP": float(r.td_angle_rad_MP), "LP": float(r.td_angle_rad_LP)},
             },
             model={"legs": list(STROKE_LEGS), "symmetric": False},
             params={"td_angle": {"MP": float(r.td_angle_rad_MP), "LP": float(r.td_angle_rad_LP)}},
