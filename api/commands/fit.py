@@ -38,6 +38,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     d = res.to_dict()
     print(f"status: {d['status']}\nmessage: {d['message']}")
+    if res.dof_summary():
+        print(res.dof_summary())
     for name, row in (d.get("errors_pct") or {}).items():
         print(f"  {name}: " + ("  ".join(f"{k}: {v:.2f} %" for k, v in row.items())
                                if isinstance(row, dict) else f"{row:.2f} %"))

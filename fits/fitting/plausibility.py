@@ -1,7 +1,13 @@
 """Plausible gaits as constraints of a fit (issue 12), and their margins on the fitted gait.
 
-A gait a biomechanist would reject is not a good fit, whatever its error.  The checks (each on by
-default with a physical bound the user can change through the fit option ``plausibility``):
+A gait a biomechanist would reject is not a good fit, whatever its error.  The checks (each with a
+physical bound the user can change through the fit option ``plausibility``) are evaluated on
+every fitted gait and reported with their margins (``FitResult.plausibility``); they are
+CONSTRAINTS of the fit NLP when the option asks for it (``plausibility=True`` or
+``{"constrain": true, ...}``).  Not by default: with the constraints on, 5 of the 15 stroke
+subjects solve (the slow walkers' small measured angles need k~ in the hundreds, where the
+continuation stalls; notes/estimate_findings.md), and the thesis' 20 deg touchdown bound
+excludes the common 20-21 deg human touchdown of brisk walking.  The checks:
 
 - **law parameter ranges** of the model's laws (:attr:`slipfit.models.laws.CopLaw.plausible`,
   :attr:`~slipfit.models.laws.TouchdownLaw.plausible`): the COP moves forward (mu >= 0 under
@@ -56,6 +62,7 @@ class PlausibilityOptions:
     check off).  Lengths in m or per leg length as named, forces in body weights, angles in rad."""
 
     enabled: bool = True
+    constrain: bool = False
     param_ranges: bool = True
     cop_displacement: bool = True
     foot_length: float | None = None
@@ -67,10 +74,13 @@ class PlausibilityOptions:
 
     @classmethod
     def from_option(cls, raw: Any) -> "PlausibilityOptions":
-        """From the fit option ``plausibility``: None/True (the defaults), False (off), or a dict
+        """From the fit option ``plausibility``: None (the defaults: checks reported, not
+        constrained), True (the default bounds as NLP constraints), False (no checks), or a dict
         of fields (ValueError naming a bad one)."""
-        if raw is None or raw is True:
+        if raw is None:
             return cls()
+        if raw is True:
+            return cls(constrain=True)
         if raw is False:
             return cls(enabled=False)
         if isinstance(raw, PlausibilityOptions):
@@ -91,7 +101,7 @@ class PlausibilityOptions:
         v = out.fy_single_support_min
         if v is not None and (not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v)):
             raise ValueError(f"plausibility.fy_single_support_min = {v!r} must be a number or null")
-        for name in ("enabled", "param_ranges", "cop_displacement", "cop_nodes"):
+        for name in ("enabled", "constrain", "param_ranges", "cop_displacement", "cop_nodes"):
             if not isinstance(getattr(out, name), bool):
                 raise ValueError(f"plausibility.{name} = {getattr(out, name)!r} must be true or false")
         return out
@@ -209,15 +219,21 @@ class PlausibilityTerms:
 
     # ------------------------------------------------------------------ NLP side
     @property
+    def constrained(self) -> list[Check]:
+        """The checks in the NLP: the equalities (the walking speed), and every check when the
+        options say ``constrain``."""
+        return [c for c in self.checks if c.equality or self.options.constrain]
+
+    @property
     def key(self) -> tuple:
-        """Structure (hashable): the checks and which bounds they have."""
-        return tuple((c.key, c.lower is not None, c.upper is not None, c.equality) for c in self.checks)
+        """Structure (hashable): the constrained checks and which bounds they have."""
+        return tuple((c.key, c.lower is not None, c.upper is not None, c.equality) for c in self.constrained)
 
     def hook(self, sym) -> None:
-        """Add every check to the NLP being built (``sym``: its GaitSymbols), bounds as NLP
-        parameters."""
+        """Add every constrained check to the NLP being built (``sym``: its GaitSymbols), bounds
+        as NLP parameters."""
         B = sym.builder
-        for c in self.checks:
+        for c in self.constrained:
             exprs = c.symbolic(sym)
             if not exprs:
                 continue
@@ -236,7 +252,7 @@ class PlausibilityTerms:
     def hook_values(self) -> dict[str, float]:
         """The bounds (the NLP parameters of :meth:`hook`)."""
         hv = {}
-        for c in self.checks:
+        for c in self.constrained:
             if c.equality:
                 hv[_pkey(c.key, "eq")] = float(c.lower)
                 continue
@@ -250,7 +266,7 @@ class PlausibilityTerms:
         """Bounds the (template) ``gait`` meets: each bound it violates moved to its value plus
         :data:`RELAX_MARGIN` (relative for bounds away from zero); equalities at its value."""
         hv = self.hook_values()
-        for c in self.checks:
+        for c in self.constrained:
             try:
                 v = float(c.numeric(gait, params))
             except (RuntimeError, ValueError, KeyError):

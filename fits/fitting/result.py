@@ -251,6 +251,20 @@ class FitResult:
                                                          "error_pct": 100 * (m - d) / d}
         return out
 
+    def dof_summary(self) -> str | None:
+        """One line on the fit's degrees of freedom (None without a ``dof`` record): free
+        quantities, those the periodicity fixes, independent data, and the warning when the fit
+        is not over-determined."""
+        d = self.dof
+        if not d:
+            return None
+        fixed = (f"; fixed by periodicity: {', '.join(d['fixed_by_periodicity'])}"
+                 if d["fixed_by_periodicity"] else "")
+        line = (f"degrees of freedom: {len(d['free'])} free ({', '.join(d['free'])}){fixed}; "
+                f"{d['n_effective_unknowns']} effective unknowns for {d['n_data']} independent data "
+                f"({d['n_target_data']} targets, {d['n_curve_data']} curve coefficients)")
+        return line + (f"; WARNING: {d['warning']}" if d.get("warning") else "")
+
     def solver_stats(self) -> dict[str, Any]:
         solved = [s for s in self.starts if s.status == Status.SOLVED]
         return {"wall_s": self.wall_s, "n_starts": len(self.starts), "n_solved": len(solved),
