@@ -48,6 +48,39 @@ _OPTION_NAMES = ("model", "free", "params", "apex_speed", "apex_speed_mps", "wei
                  "solve_options", "warm", "identifiability", "fallback", "walking_speed",
                  "plausibility", "stability")
 
+#: Defaults of a fit of a subject with GRF curves when neither the options nor the subject name a
+#: model (real walking; notes/estimate_findings.md A5 and "Real trials"): the tan COP law (its
+#: heel-to-toe transition curve) with a Duffing spring k_nl per leg (a spring that stiffens with
+#: compression turns omega2's single hump into the double hump of walking), free k, k_nl, d,
+#: n_gamma, td_angle per leg and the apex speed; the measured stance times, step lengths, walking
+#: speed and touchdown angles as data (those the subject has), stance-time and speed weights 10
+#: (the quadratic stance penalty then has the slope of the adjusted R^2's linear time factor at
+#: ~5 % error; the speed weight stops a slower gait with a longer stance from buying curve
+#: shape).  Measured with 1 start: R^2 >= 0.9 per leg, double hump, stance and speed within 3 %
+#: on 5 of the 7 shared trials (today's omega2 defaults: 2 of 7).  Each field applies only where
+#: the user gives none; user weights are merged over these.
+REAL_WALKING_DEFAULTS: dict[str, Any] = {
+    "model": {"cop": "tan"},
+    "params": {"d": 0.2, "n_gamma": 3.0},
+    "free": ["k", "k_nl", "d", "n_gamma", "td_angle", "apex_speed"],
+    "targets": ["stance_time", "step_length", "speed", "theta_td"],
+    "weights": {"grf": 1.0, "grf.fx": 0.2, "stance_time": 10.0, "speed": 10.0},
+}
+
+
+def real_walking_defaults(subject: Subject, options: Mapping[str, Any]) -> dict[str, Any] | None:
+    """:data:`REAL_WALKING_DEFAULTS` for ``subject`` (targets cut to those it has), or None when
+    they do not apply: the subject has no GRF curve, or the options or the subject name a
+    model's COP law."""
+    named = options.get("model") is not None or bool((subject.model or {}).get("cop"))
+    if named or not subject.grf:
+        return None
+    d = copy.deepcopy(REAL_WALKING_DEFAULTS)
+    have = set(subject.targets or {}) | ({"speed"} if subject.speed_mps else set())
+    d["targets"] = [t for t in d["targets"] if t in have]
+    return d
+
+
 #: How a fit picks its best solution among the solved starts: ``"report"`` the lowest objective
 #: (its return map's largest |eigenvalue| reported), ``"select"`` the most stable of those within
 #: :data:`STABILITY_SELECT_RATIO` of the lowest objective, ``"off"`` no return map at all.
@@ -197,6 +230,7 @@ class FitConfig:
     plausibility: PlausibilityOptions = PlausibilityOptions()
     stability: str = "report"
     apex_speed_fixed: bool = False
+    defaults: str | None = None  # "real walking": REAL_WALKING_DEFAULTS applied
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready copy, with ``ipopt_layers``: the merged IPOPT options of each kind of
@@ -214,13 +248,17 @@ def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
     unknown = set(options) - set(_OPTION_NAMES)
     if unknown:
         raise ValueError(f"unknown fit option(s) {sorted(unknown)}; known: {list(_OPTION_NAMES)}")
-    model = _model_dict(subject, options.get("model"))
+    real = real_walking_defaults(subject, options)
+    model = _model_dict(subject, options.get("model") if real is None else real["model"])
     config = ModelConfig.from_dict(model)
-    params = copy.deepcopy(subject.params or {})
+    params = copy.deepcopy(real["params"]) if real is not None else {}
+    params.update(copy.deepcopy(subject.params or {}))
     params.update(copy.deepcopy(options.get("params") or {}))
     free = _free_list(options.get("free"))
     if free is None:
         free = _free_list(subject.free)
+    if free is None and real is not None:
+        free = list(real["free"])
     if free is None:
         free = ["k"]
         for name in config.law_params:
@@ -251,11 +289,16 @@ def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
     stab = options.get("stability", "report")
     if stab not in STABILITY_MODES:
         raise ValueError(f"stability = {stab!r}; choose one of {list(STABILITY_MODES)}")
-    return FitConfig(model, params, free, float(va), dict(options.get("weights") or {}),
-                     options.get("targets"), starts, int(options.get("seed", 0)),
+    weights = dict(options.get("weights") or {})
+    targets = options.get("targets")
+    if real is not None:
+        weights = {**real["weights"], **weights}
+        targets = real["targets"] if targets is None else targets
+    return FitConfig(model, params, free, float(va), weights, targets, starts, int(options.get("seed", 0)),
                      options.get("start_method", "sobol"), options.get("start_box", "walking"),
                      tuple(options.get("apex_speed_bounds", (0.6, 1.6))),
                      _fit_solve_options(options.get("solve_options")),
                      bool(options.get("identifiability", True)),
                      bool(options.get("fallback", False)), ws,
-                     PlausibilityOptions.from_option(options.get("plausibility")), stab, apex_fixed)
+                     PlausibilityOptions.from_option(options.get("plausibility")), stab, apex_fixed,
+                     "real walking" if real is not None else None)
