@@ -100,3 +100,24 @@ def test_each_start_records_the_ipopt_options_its_solves_got(tan_subject, monkey
     assert first and first[0]["ipopt"] == doc["config"]["ipopt_layers"]["continuation_jump"]
     seeded = [e for s in doc["starts"][1:] for e in s["solves"] if e["solve"] == "seeded start"]
     assert seeded and all(e["ipopt"] == doc["config"]["ipopt_layers"]["seeded_start"] for e in seeded)
+
+
+def test_real_walking_defaults_apply_only_without_a_named_model():
+    """A subject with GRF curves and no model: tan + Duffing k_nl per leg, the measured stance
+    times, step lengths, walking speed and touchdown angles as data (those it has), stance and
+    speed weights 10, user weights merged over them; a named model keeps the general defaults;
+    a subject without curves never gets them."""
+    grf = {leg: {"t": [0.0, 0.2, 0.4, 0.6], "fy": [0.0, 1.1, 1.1, 0.0], "unit": "BW"} for leg in ("R", "L")}
+    raw = {"id": "s", "mass_kg": 70.0, "leg_length_m": 1.0, "legs": ["R", "L"], "speed_mps": 1.2,
+           "targets": {"stance_time": {"R": 0.6, "L": 0.6}, "step_length": {"R": 0.6, "L": 0.6}},
+           "grf": grf}
+    s = Subject.from_dict(raw)
+    cfg = resolve_config(s, {"weights": {"speed": 3.0}})
+    assert cfg.defaults == "real walking" and cfg.model["cop"] == "tan"
+    assert set(cfg.free) == {"k", "k_nl", "d", "n_gamma", "td_angle", "apex_speed"}
+    assert cfg.targets == ["stance_time", "step_length", "speed"]  # no theta_td in this subject
+    assert cfg.weights["stance_time"] == 10.0 and cfg.weights["speed"] == 3.0
+    named = resolve_config(s, {"model": "omega2"})
+    assert named.defaults is None and named.model["cop"] == "omega2" and "k_nl" not in named.free
+    bare = resolve_config(Subject.from_dict({k: v for k, v in raw.items() if k != "grf"}), {})
+    assert bare.defaults is None and "k_nl" not in bare.free

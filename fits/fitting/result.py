@@ -71,7 +71,6 @@ class FitResult:
     dof: dict | None = None
     stability: dict | None = None
     plausibility: dict | None = None
-    predictive_errors_pct: dict | None = None
 
     @property
     def solved(self) -> bool:
@@ -306,7 +305,6 @@ class FitResult:
             "law_errors_pct": self.law_errors(),
             "stability": self.stability,
             "plausibility": self.plausibility,
-            "predictive_errors_pct": self.predictive_errors_pct,
         })
         if self.best is not None:
             out["solver"]["wall_s_fit"] = self.wall_s
