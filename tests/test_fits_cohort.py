@@ -76,7 +76,7 @@ def test_batch_writes_one_json_per_fit_and_a_matching_table(stroke_run):
         opts = doc["fit_options"]
         assert opts["free"] == ["k.MP", "k.LP", "mu.MP", "mu.LP", "td_angle.MP", "td_angle.LP", "apex_speed"]
         assert opts["apex_speed_mps"] == subjects[row.subject_id].provenance["apex_speed_mps_table_4_1"]
-        assert opts["targets"] == ["step_length", "single_support", "double_support"]
+        assert opts["targets"] == ["step_length", "single_support", "double_support", "theta_td"]  # + measured angles (issue 12)
         if doc["status"] == "solved":
             assert row.fit_objective == pytest.approx(doc["fit_objective"], rel=1e-12)
             for leg in ("MP", "LP"):

@@ -43,6 +43,22 @@ warm : FitResult
     A previous fit of the same structure whose trajectory seeds the first start.
 identifiability : bool
     Compute the identifiability of the free parameters (default True).
+walking_speed : "target", "equality" or "off"
+    How the subject's walking speed (``speed_mps``: stride length / stride time, SPEC sec. 6/9,
+    never the apex speed) enters: a target (default; weight ``weights["speed"]``), an equality
+    constraint of the NLP's walking speed, or unused.  The apex speed is an NLP variable unless
+    the user fixes it (``apex_speed`` given and not in ``free``).
+plausibility : None, bool or dict
+    The plausibility checks (:mod:`slipfit.fits.fitting.plausibility`): reported with margins on
+    every fit (None, default), also NLP constraints (True or ``{"constrain": true, ...}``), or
+    none (False).
+stability : "report", "select" or "off"
+    The apex return map's largest |eigenvalue| of the best gait (default ``"report"``).
+
+A subject with GRF curves and no named model gets the real-walking defaults
+(:data:`slipfit.fits.fitting.options.REAL_WALKING_DEFAULTS`).  Every result carries ``dof``
+(free quantities, those the periodicity fixes, independent data, a warning when the fit is not
+over-determined, :mod:`slipfit.fits.fitting.dof`).
 """
 from __future__ import annotations
 
