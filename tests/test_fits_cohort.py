@@ -152,8 +152,11 @@ def test_symmetry_table_4_7_maps_rows_to_subjects():
 
 # ---------------------------------------------------------------------- (c) failures, (d) timeout
 def test_falling_subject_is_recorded_as_failed_and_the_others_finish(tmp_path):
+    """The apex speed FIXED by the variant at the Geyer walker's 1.097 m/s (issue 12: otherwise an
+    NLP variable, and k~ free with it finds the k~ = 1 subject a gait)."""
     subjects = [geyer_subject("walks"), falling_subject(), geyer_subject("walks_too", 0.50)]
-    run = C.run_cohort(subjects, tmp_path, "kfit", variants=KFIT, starts=1, progress=False)
+    fixed = {"kfit": dict(KFIT["kfit"], apex_speed_mps=1.097)}
+    run = C.run_cohort(subjects, tmp_path, "kfit", variants=fixed, starts=1, progress=False)
     status = {k[0]: d["status"] for k, d in run.docs.items()}
     assert status == {"walks": "solved", "falls": "failed", "walks_too": "solved"}
     table = CohortStore(tmp_path).read_results().set_index("subject_id")

@@ -55,6 +55,7 @@ def test_stroke_cohort_targets_equal_source():
             "double_support": {"MP": f("double_stance_s_LP_MP"), "LP": f("double_stance_s_MP_LP")},
             "step_length": {"MP": f("step_length_m_LP_MP"), "LP": f("step_length_m_MP_LP")},
             "cadence": {"MP": f("cadence_spm_MP"), "LP": f("cadence_spm_LP")},
+            "theta_td": {"MP": f("td_angle_rad_MP"), "LP": f("td_angle_rad_LP")},  # data (issue 12)
         }
         assert s.params == {"td_angle": {"MP": f("td_angle_rad_MP"), "LP": f("td_angle_rad_LP")}}
         assert s.provenance["apex_speed_mps_table_4_1"] == float(d["apex_speed_mps"])
