@@ -260,9 +260,26 @@ FIT_OPTION_TYPES: dict[str, Any] = {
     "warm": lambda: {"description": "a previous FitResult (Python API only)"},
     "identifiability": lambda: {"type": "boolean", "x-expected": "true or false"},
     "fallback": lambda: {"type": "boolean", "x-expected": "true or false"},
+    "walking_speed": lambda: {"enum": list(_fit_modes()[0]),
+                              "description": "how the subject's walking speed enters the fit"},
+    "plausibility": lambda: {"type": ["null", "boolean", "object"],
+                             "x-expected": "null, true, false or an object of plausibility bounds",
+                             "description": "plausibility checks (fields checked by "
+                                            "slipfit.fits.fitting.plausibility.PlausibilityOptions)"},
+    "stability": lambda: {"enum": list(_fit_modes()[1]),
+                          "description": "the best gait's return-map stability: reported, used "
+                                         "to select among optima, or off"},
     "progress": lambda: {"description": "a callable called with each finished start (Python API "
                                         "only)"},
 }
+
+
+def _fit_modes() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The fit layer's walking-speed and stability modes (read, not written again)."""
+    from slipfit.fits.fitting.objective import WALKING_SPEED_MODES
+    from slipfit.fits.fitting.options import STABILITY_MODES
+
+    return WALKING_SPEED_MODES, STABILITY_MODES
 
 
 def fit_options_schema() -> dict[str, Any]:

@@ -76,7 +76,7 @@ def test_batch_writes_one_json_per_fit_and_a_matching_table(stroke_run):
         opts = doc["fit_options"]
         assert opts["free"] == ["k.MP", "k.LP", "mu.MP", "mu.LP", "td_angle.MP", "td_angle.LP", "apex_speed"]
         assert opts["apex_speed_mps"] == subjects[row.subject_id].provenance["apex_speed_mps_table_4_1"]
-        assert opts["targets"] == ["step_length", "single_support", "double_support"]
+        assert opts["targets"] == ["step_length", "single_support", "double_support", "theta_td"]  # + measured angles (issue 12)
         if doc["status"] == "solved":
             assert row.fit_objective == pytest.approx(doc["fit_objective"], rel=1e-12)
             for leg in ("MP", "LP"):
@@ -152,8 +152,11 @@ def test_symmetry_table_4_7_maps_rows_to_subjects():
 
 # ---------------------------------------------------------------------- (c) failures, (d) timeout
 def test_falling_subject_is_recorded_as_failed_and_the_others_finish(tmp_path):
+    """The apex speed FIXED by the variant at the Geyer walker's 1.097 m/s (issue 12: otherwise an
+    NLP variable, and k~ free with it finds the k~ = 1 subject a gait)."""
     subjects = [geyer_subject("walks"), falling_subject(), geyer_subject("walks_too", 0.50)]
-    run = C.run_cohort(subjects, tmp_path, "kfit", variants=KFIT, starts=1, progress=False)
+    fixed = {"kfit": dict(KFIT["kfit"], apex_speed_mps=1.097)}
+    run = C.run_cohort(subjects, tmp_path, "kfit", variants=fixed, starts=1, progress=False)
     status = {k[0]: d["status"] for k, d in run.docs.items()}
     assert status["walks"] == status["walks_too"] == "solved"
     # a fit no start solved has a SPEC status (section 9), not "failed"

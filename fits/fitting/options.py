@@ -31,6 +31,8 @@ from slipfit.models.params import ModelConfig
 from slipfit.models.schema import validate
 
 from ..subjects.subject import Subject
+from .objective import WALKING_SPEED_MODES
+from .plausibility import PlausibilityOptions
 
 #: Start region of the quasi-random starts (``start_box="walking"``), non-dimensional: the
 #: spring's and every registered law's ``walking_box`` (:func:`slipfit.models.laws.walking_box`,
@@ -44,9 +46,49 @@ FIT_REGULARISATION = 1e-6
 
 _OPTION_NAMES = ("model", "free", "params", "apex_speed", "apex_speed_mps", "weights", "targets",
                  "starts", "seed", "start_method", "start_box", "apex_speed_bounds",
-                 "solve_options", "warm", "identifiability", "fallback", "progress")
+                 "solve_options", "warm", "identifiability", "fallback", "walking_speed",
+                 "plausibility", "stability", "progress")
 #: The option names (read by the schema generator, slipfit.schemagen).
 OPTION_NAMES = _OPTION_NAMES
+
+#: Defaults of a fit of a subject with GRF curves when neither the options nor the subject name a
+#: model (real walking; notes/estimate_findings.md A5 and "Real trials"): the tan COP law (its
+#: heel-to-toe transition curve) with a Duffing spring k_nl per leg (a spring that stiffens with
+#: compression turns omega2's single hump into the double hump of walking), free k, k_nl, d,
+#: n_gamma, td_angle per leg and the apex speed; the measured stance times, step lengths, walking
+#: speed and touchdown angles as data (those the subject has), stance-time and speed weights 10
+#: (the quadratic stance penalty then has the slope of the adjusted R^2's linear time factor at
+#: ~5 % error; the speed weight stops a slower gait with a longer stance from buying curve
+#: shape).  Measured with 1 start: R^2 >= 0.9 per leg, double hump, stance and speed within 3 %
+#: on 5 of the 7 shared trials (today's omega2 defaults: 2 of 7).  Each field applies only where
+#: the user gives none; user weights are merged over these.
+REAL_WALKING_DEFAULTS: dict[str, Any] = {
+    "model": {"cop": "tan"},
+    "params": {"d": 0.2, "n_gamma": 3.0},
+    "free": ["k", "k_nl", "d", "n_gamma", "td_angle", "apex_speed"],
+    "targets": ["stance_time", "step_length", "speed", "theta_td"],
+    "weights": {"grf": 1.0, "grf.fx": 0.2, "stance_time": 10.0, "speed": 10.0},
+}
+
+
+def real_walking_defaults(subject: Subject, options: Mapping[str, Any]) -> dict[str, Any] | None:
+    """:data:`REAL_WALKING_DEFAULTS` for ``subject`` (targets cut to those it has), or None when
+    they do not apply: the subject has no GRF curve, or the options or the subject name a
+    model's COP law."""
+    named = options.get("model") is not None or bool((subject.model or {}).get("cop"))
+    if named or not subject.grf:
+        return None
+    d = copy.deepcopy(REAL_WALKING_DEFAULTS)
+    have = set(subject.targets or {}) | ({"speed"} if subject.speed_mps else set())
+    d["targets"] = [t for t in d["targets"] if t in have]
+    return d
+
+
+#: How a fit picks its best solution among the solved starts: ``"report"`` the lowest objective
+#: (its return map's largest |eigenvalue| reported), ``"select"`` the most stable of those within
+#: :data:`STABILITY_SELECT_RATIO` of the lowest objective, ``"off"`` no return map at all.
+STABILITY_MODES = ("report", "select", "off")
+STABILITY_SELECT_RATIO = 1.5
 
 #: Solve settings of a fit (overridable by ``solve_options``): a mesh fine enough that the
 #: re-simulation check rarely asks for a refinement, and an IPOPT iteration cap so that a start
@@ -187,11 +229,17 @@ class FitConfig:
     solve_options: dict[str, Any]
     identifiability: bool
     fallback: bool
+    walking_speed: str = "target"
+    plausibility: PlausibilityOptions = PlausibilityOptions()
+    stability: str = "report"
+    apex_speed_fixed: bool = False
+    defaults: str | None = None  # "real walking": REAL_WALKING_DEFAULTS applied
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready copy, with ``ipopt_layers``: the merged IPOPT options of each kind of
         solve (:func:`ipopt_layers`)."""
         d = dict(self.__dict__)
+        d["plausibility"] = self.plausibility.to_dict()
         d["apex_speed_bounds"] = list(self.apex_speed_bounds)
         d["ipopt_layers"] = ipopt_layers(self.solve_options)
         return copy.deepcopy(d)
@@ -204,24 +252,32 @@ def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
     unknown = set(options) - set(_OPTION_NAMES)
     if unknown:
         raise ValueError(f"unknown fit option(s) {sorted(unknown)}; known: {list(_OPTION_NAMES)}")
-    model = _model_dict(subject, options.get("model"))
+    real = real_walking_defaults(subject, options)
+    model = _model_dict(subject, options.get("model") if real is None else real["model"])
     config = ModelConfig.from_dict(model)
-    params = copy.deepcopy(subject.params or {})
+    params = copy.deepcopy(real["params"]) if real is not None else {}
+    params.update(copy.deepcopy(subject.params or {}))
     params.update(copy.deepcopy(options.get("params") or {}))
     free = _free_list(options.get("free"))
     if free is None:
         free = _free_list(subject.free)
+    if free is None and real is not None:
+        free = list(real["free"])
     if free is None:
         free = ["k"]
         for name in config.law_params:
             if name not in params:
                 free.append(name)
-        free.append("apex_speed")
     validate_free(free, config, quantities=("apex_speed",))
     sc = subject.scale
     va = options.get("apex_speed")
     if va is None and options.get("apex_speed_mps") is not None:
         va = float(options["apex_speed_mps"]) / sc.factor("speed")
+    # the apex speed is an NLP variable unless the user fixes it (SPEC sec. 9): given a value
+    # and not listed in ``free``; the subject's speed_mps is the WALKING speed, data (objective)
+    apex_fixed = va is not None and "apex_speed" not in free
+    if not apex_fixed and "apex_speed" not in free:
+        free = list(free) + ["apex_speed"]
     if va is None:
         va = subject.speed_mps / sc.factor("speed") if subject.speed_mps else 0.35
     if not isinstance(va, (int, float)) or not math.isfinite(va) or va <= 0:
@@ -229,10 +285,24 @@ def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
     starts = int(options.get("starts", 8))
     if starts < 1:
         raise ValueError(f"starts = {starts} must be >= 1")
-    return FitConfig(model, params, free, float(va), dict(options.get("weights") or {}),
-                     options.get("targets"), starts, int(options.get("seed", 0)),
+    ws = options.get("walking_speed", "target")
+    if ws not in WALKING_SPEED_MODES:
+        raise ValueError(f"walking_speed = {ws!r}; choose one of {list(WALKING_SPEED_MODES)}")
+    if ws == "equality" and not (subject.speed_mps or (subject.targets or {}).get("speed")):
+        raise ValueError("walking_speed = 'equality' needs the subject's speed_mps")
+    stab = options.get("stability", "report")
+    if stab not in STABILITY_MODES:
+        raise ValueError(f"stability = {stab!r}; choose one of {list(STABILITY_MODES)}")
+    weights = dict(options.get("weights") or {})
+    targets = options.get("targets")
+    if real is not None:
+        weights = {**real["weights"], **weights}
+        targets = real["targets"] if targets is None else targets
+    return FitConfig(model, params, free, float(va), weights, targets, starts, int(options.get("seed", 0)),
                      options.get("start_method", "sobol"), options.get("start_box", "walking"),
                      tuple(options.get("apex_speed_bounds", (0.6, 1.6))),
                      _fit_solve_options(options.get("solve_options")),
                      bool(options.get("identifiability", True)),
-                     bool(options.get("fallback", False)))
+                     bool(options.get("fallback", False)), ws,
+                     PlausibilityOptions.from_option(options.get("plausibility")), stab, apex_fixed,
+                     "real walking" if real is not None else None)
