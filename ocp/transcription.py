@@ -534,7 +534,11 @@ class GaitNLP:
         if key not in self._solvers:
             opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                     "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": 300,
-                    "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive"}
+                    "ipopt.linear_solver": "mumps", "ipopt.mu_strategy": "adaptive",
+                    # the solution inside the variables' own bounds (IPOPT relaxes them by
+                    # bound_relax_factor 1e-8): a fitted d of the tan law came back as
+                    # 0.35 + 1e-10 and its CASE was refused by the parameter's range
+                    "ipopt.honor_original_bounds": "yes"}
             if warm:
                 opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-9,
                              "ipopt.warm_start_bound_push": 1e-12, "ipopt.warm_start_slack_bound_push": 1e-12,
