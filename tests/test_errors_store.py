@@ -18,22 +18,13 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from _cohort_subjects import KFIT, geyer_subject
 
 from slipfit.cli import main
 from slipfit.fits import cohort as C
 from slipfit.fits.cohort.store import (CohortStore, StoreLock, StoreLocked, check_fit_doc,
                                        load_store, read_fit_json)
 
-#: The fast variant of test_fits_cohort (fixed COP, only k free, one target).
-KFIT = {"kfit": dict(model={"cop": "fixed"}, free=["k"], targets=["step_length"], start_box=1.0,
-                     fallback=False)}
-
-
-def geyer_subject(sid: str, step_length_m: float = 0.514) -> dict:
-    """Geyer 2006 walker (SPEC section 8): 80 kg, l0 = 1 m, k~ 17.8, 21 deg."""
-    return {"id": sid, "mass_kg": 80.0, "leg_length_m": 1.0, "legs": ["R", "L"], "speed_mps": 1.097,
-            "targets": {"step_length": {"R": step_length_m, "L": step_length_m}},
-            "model": {"cop": "fixed", "symmetric": True}, "params": {"k": 17.8, "td_angle": 0.3665}}
 
 
 SUBJECTS = [geyer_subject("g1"), geyer_subject("g2", 0.55)]

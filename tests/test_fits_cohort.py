@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from _cohort_subjects import KFIT, geyer_subject
 
 from slipfit.fits.cohort import batch as B
 from slipfit.fits import cohort as C
@@ -27,16 +28,6 @@ from slipfit.fits.subjects.subject import Subject
 STROKE_IDS = ["stroke_01", "stroke_07"]
 STROKE_OPTS = dict(starts=1, timeout_s=300.0, progress=False)
 
-#: A fast test-only variant: fixed COP, only k free (see test_fits_fit.test_all_starts_fail...).
-KFIT = {"kfit": dict(model={"cop": "fixed"}, free=["k"], targets=["step_length"], start_box=1.0,
-                     fallback=False)}
-
-
-def geyer_subject(sid: str, step_length_m: float = 0.514) -> dict:
-    """Geyer 2006 walker (SPEC section 8): 80 kg, l0 = 1 m, k~ 17.8, 21 deg, apex speed 1.097 m/s."""
-    return {"id": sid, "mass_kg": 80.0, "leg_length_m": 1.0, "legs": ["R", "L"], "speed_mps": 1.097,
-            "targets": {"step_length": {"R": step_length_m, "L": step_length_m}},
-            "model": {"cop": "fixed", "symmetric": True}, "params": {"k": 17.8, "td_angle": 0.3665}}
 
 
 def falling_subject(sid: str = "falls") -> dict:
