@@ -95,6 +95,18 @@ class ModelConfig:
                 "symmetric": self.symmetric, "vbla_normalised": self.vbla_normalised}
 
 
+def _per_leg(given: Any, legs: tuple[str, str], per_leg: bool, what: str,
+             detail: str = "") -> dict[str, Any]:
+    """``given`` as ``{leg: value}``: a mapping naming every leg (``per_leg``; ValueError naming
+    ``what`` and the missing legs), else one value for both legs."""
+    if not per_leg:
+        return {l: given for l in legs}
+    missing = [l for l in legs if l not in given]
+    if missing:
+        raise ValueError(f"{what} is missing leg(s) {missing}{detail}")
+    return {l: given[l] for l in legs}
+
+
 @dataclass(frozen=True)
 class Params:
     """Per-leg parameter values, validated against :data:`PARAM_SPECS`, and the per-leg data
@@ -133,12 +145,8 @@ class Params:
                 extra = set(given) - set(legs)
                 if extra:
                     raise ValueError(f"parameter {name} names leg(s) {sorted(extra)} not in legs {list(legs)}")
-                missing = [l for l in legs if l not in given]
-                if missing:
-                    raise ValueError(f"parameter {name} is missing leg(s) {missing} (given {dict(given)})")
-                per = {l: given[l] for l in legs}
-            else:
-                per = {l: given for l in legs}
+            per = _per_leg(given, legs, isinstance(given, Mapping), f"parameter {name}",
+                           f" (given {dict(given)})" if isinstance(given, Mapping) else "")
             for leg, v in per.items():
                 spec.check(v, f"{name}.{leg}")
             per = {l: float(v) for l, v in per.items()}
@@ -151,13 +159,7 @@ class Params:
                 continue
             given = raw[name]
             per_leg = isinstance(given, Mapping) and given and set(given) <= set(legs)
-            if per_leg:
-                missing = [l for l in legs if l not in given]
-                if missing:
-                    raise ValueError(f"params.{name} is missing leg(s) {missing}")
-                per = {l: given[l] for l in legs}
-            else:
-                per = {l: given for l in legs}
+            per = _per_leg(given, legs, bool(per_leg), f"params.{name}")
             if symmetric and per_leg and per[legs[0]] != per[legs[1]]:
                 raise ValueError(f"model.symmetric is true but params.{name} differs per leg")
             data[name] = per
