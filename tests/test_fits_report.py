@@ -223,3 +223,45 @@ def test_solution_map_rejects_quantities_the_model_does_not_read():
         solution_map(geyer_2006_case(), x=("k.R", [17.0]), y=("td_angle", [0.36]))
     with pytest.raises(ValueError, match="td_angle"):
         solution_map(geyer_2006_case(), x=("k", [17.0]), y=("td_angle", [2.0]))
+
+
+def test_error_heatmap_reads_ten_percent_as_ten_percent():
+    import matplotlib.pyplot as plt
+
+    """Issue 12: the 10 % line sits on a labelled tick, cells just below it are green and just
+    above it red, whatever the largest error (a 400 % cell must not stretch the scale)."""
+    from slipfit.fits.fitting.metrics import GOOD_ERROR_PCT
+    from slipfit.fits.report.plots import plot_error_heatmap
+
+    t = pd.DataFrame([[0.5, 0.9 * GOOD_ERROR_PCT, 1.1 * GOOD_ERROR_PCT], [40.0, 400.0, np.nan]],
+                     index=["a", "b"], columns=["x", "y", "z"])
+    fig = plot_error_heatmap(t)
+    ax, cb = fig.axes[0], fig.axes[1]
+    labels = {float(l.get_text()): y for l, y in zip(cb.get_yticklabels(), cb.get_yticks())}
+    assert GOOD_ERROR_PCT in labels
+    (line,) = [l for l in cb.get_lines()]
+    assert np.allclose(line.get_ydata(), labels[GOOD_ERROR_PCT])
+    # the line divides the colour bar between the classes either side of it
+    frac = cb.transAxes.inverted().transform(cb.transData.transform((0, labels[GOOD_ERROR_PCT])))[1]
+    ticks = sorted(labels)
+    assert frac == pytest.approx(ticks.index(GOOD_ERROR_PCT) / len(ticks), abs=0.02)
+    rgba = ax.get_images()[0].to_rgba(ax.get_images()[0].get_array())
+    below, above = rgba[0, 1], rgba[0, 2]
+    assert below[1] > below[0] and above[0] > above[1]  # green below 10 %, red above
+    plt.close(fig)
+
+
+def test_grf_panels_say_model_only_without_measured_curves(store):
+    """A panel draws the data or says it has none (the stroke cohort has no GRF)."""
+    import matplotlib.pyplot as plt
+
+    d, _ = store
+    f = next(x for x in load_store(d) if x.solved)
+    curves = model_curves(f.gait())
+    fig = plot_subject_grf({"tan": curves}, ["R", "L"], {})
+    titles = [a.get_title() for a in fig.axes]
+    assert titles and all("model only" in t and "data" not in t.replace("measured", "") for t in titles)
+    assert not any(l.get_label() == "data" for a in fig.axes for l in a.get_lines())
+    fig = plot_subject_grf({"tan": curves}, ["R", "L"], f.subject().nondimensional_grf())
+    assert all("model vs data" in a.get_title() for a in fig.axes)
+    plt.close("all")

@@ -15,13 +15,16 @@ K, TH, VA = 20.0, 0.35, 0.35
 
 
 def walker_outputs(k: float, th: float, guess) -> tuple[dict, tuple]:
-    """Step length, single and double support of the walker's periodic gait at apex speed VA."""
+    """Step length, single and double support and walking speed (step length / step time, the
+    gait is symmetric) of the walker's periodic gait at apex speed VA."""
     w = synth.Walker(k=k, th_td=th, mu=0.0)
     dx, y, vx = w.periodic(VA, guess=guess)
     s = w.step(0.0, [0.0, y, vx, 0.0], -dx, "R", "L")
     T = s["t_apex"]                      # one step, apex to apex
     ds = s["t_lo"] - s["t_td"]
-    return {"step_length": s["p_b"] - (-dx), "single_support": T - ds, "double_support": ds}, (dx, y)
+    step = s["p_b"] - (-dx)
+    return {"step_length": step, "single_support": T - ds, "double_support": ds,
+            "speed": step / T}, (dx, y)
 
 
 def test_ift_jacobian_equals_finite_differences_of_the_walker():

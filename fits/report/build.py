@@ -90,7 +90,9 @@ def _subject_figures(sid: str, fits: Sequence[StoredFit], table: pd.DataFrame, f
                                   if subject is not None else "")
         name = f"grf_{safe_name(sid)}.png"
         plot_subject_grf(curves, legs, data, r2, fig_dir / name,
-                         title=f"{who}: GRF, re-simulated fitted model vs data")
+                         title=f"{who}: GRF, re-simulated fitted model vs data" if data else
+                         f"{who}: GRF of the re-simulated fitted model only (the subject has no "
+                         f"measured GRF)")
         out.grf = f"{rel}/{name}"
         name = f"cop_{safe_name(sid)}.png"
         plot_subject_cop(curves, legs, scale, fig_dir / name,

@@ -71,7 +71,8 @@ def plot_subject_grf(curves: Mapping[str, Mapping[str, Any]], legs: Sequence[str
                 val = ((r2.get(model) or {}).get(leg) or {}).get(f) if d.get(f) is not None else None
                 ax.plot(c["s"], c[f], lw=1.4, label=f"{model} model{_r2_text(val)}")
             ax.axhline(0, color="0.6", lw=0.6)
-            ax.set_title(f"leg {leg}: {_GRF_NAMES[f]}", fontsize=10)
+            what = "model vs data" if d.get(f) is not None else "model only (no measured curve)"
+            ax.set_title(f"leg {leg}: {_GRF_NAMES[f]}, {what}", fontsize=10)
             ax.set_ylabel("GRF [body weights]")
             ax.legend(fontsize=8)
         axes[1, j].set_xlabel("normalised stance time t / t$_{LO}$ [-] (0 = touchdown)")
@@ -157,33 +158,48 @@ def plot_subject_errors(table: Any, path: str | Path | None = None, title: str |
     return save_figure(fig, path)
 
 
+#: Colour classes of the error heatmap (|relative error|, %): each boundary a labelled tick of
+#: the colour bar, so the 10 % line reads as 10 %; green below GOOD_ERROR_PCT, red above.
+HEATMAP_BOUNDS_PCT = (0.0, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)
+
+
 def plot_error_heatmap(table: Any, path: str | Path | None = None, title: str | None = None):
-    """|relative error| (%) of every fit (rows) and target (columns); green below 10 %, red
-    above, grey where there is no value (a failed fit or a target it lacks).
+    """|relative error| (%) of every fit (rows) and target (columns) in the colour classes
+    :data:`HEATMAP_BOUNDS_PCT` (one colour per class, every boundary a labelled tick; the last
+    class is open, "> 100"); green below 10 %, red above, grey where there is no value (a failed
+    fit or a target it lacks).  Each cell also prints its value.
 
     Parameters
     ----------
     table : pandas.DataFrame
         Rows: fit labels; columns: targets (``output.leg``); values |error| in %.
     """
-    from matplotlib.colors import TwoSlopeNorm
+    from matplotlib.colors import BoundaryNorm, ListedColormap
 
     vals = table.to_numpy(dtype=float)
-    top = max(2 * GOOD_ERROR_PCT, float(np.nanmax(vals)) if np.isfinite(vals).any() else 0.0)
-    norm = TwoSlopeNorm(vmin=0.0, vcenter=GOOD_ERROR_PCT, vmax=top)
+    bounds = list(HEATMAP_BOUNDS_PCT)
+    top = float(np.nanmax(vals)) if np.isfinite(vals).any() else 0.0
+    bounds.append(max(2 * bounds[-1], top * 1.01))  # the open class "> 100 %"
+    good = sum(b < GOOD_ERROR_PCT for b in bounds[:-1])  # classes below the 10 % line
+    greens = plt.get_cmap("Greens_r")(np.linspace(0.15, 0.6, good))
+    reds = plt.get_cmap("Reds")(np.linspace(0.35, 0.9, len(bounds) - 1 - good))
+    cmap = ListedColormap(np.vstack([greens, reds]))
+    norm = BoundaryNorm(bounds, cmap.N)
     fig, ax = plt.subplots(figsize=(max(6.0, 0.75 * vals.shape[1] + 3.5),
                                     max(2.8, 0.42 * vals.shape[0] + 2.0)))
     ax.set_facecolor("0.85")
-    m = ax.imshow(np.ma.masked_invalid(vals), cmap="RdYlGn_r", norm=norm, aspect="auto")
+    m = ax.imshow(np.ma.masked_invalid(vals), cmap=cmap, norm=norm, aspect="auto")
     for (i, j), v in np.ndenumerate(vals):
         ax.text(j, i, "-" if not np.isfinite(v) else f"{v:.3g}", ha="center", va="center", fontsize=7)
-    cb = fig.colorbar(m, ax=ax, label="|relative error| [%]")
-    cb.ax.axhline(GOOD_ERROR_PCT, color="k", lw=1.2)
+    cb = fig.colorbar(m, ax=ax, label="|relative error| [%] (classes)",
+                      spacing="uniform", ticks=bounds[:-1])
+    cb.ax.set_yticklabels([f"{b:g}" for b in bounds[:-1]])
+    cb.ax.axhline(GOOD_ERROR_PCT, color="k", lw=1.6)
     ax.set_xticks(range(vals.shape[1]), list(table.columns), rotation=50, ha="right")
     ax.set_yticks(range(vals.shape[0]), list(table.index))
     ax.set_xlabel("target (output.leg)")
     ax.set_ylabel("fit (subject / model)")
-    ax.set_title(title or f"|relative error| per fit and target (line on the colour bar: "
+    ax.set_title(title or f"|relative error| per fit and target (black line on the colour bar: "
                           f"{GOOD_ERROR_PCT:g} %)", fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path)
