@@ -174,7 +174,7 @@ def _ift_function(nlp, objective: FitObjective, keys: list) -> ca.Function:
     return fn
 
 
-def _to_sparse(m: ca.DM) -> "scipy.sparse.csr_matrix":
+def _to_sparse(m: ca.DM) -> Any:
     """A CasADi DM as a SciPy CSR matrix (its structural nonzeros only)."""
     import scipy.sparse as sp
 
