@@ -118,10 +118,13 @@ _NLP_CACHE: dict[tuple, GaitNLP] = {}
 
 def build_nlp(case: Case, free: list[tuple[str, str]], gait_free: bool, mesh: list[int],
               opts: SolveOptions, hook: ObjectiveHook | None = None, hook_key: Any = None) -> GaitNLP:
-    """A cached :class:`GaitNLP` for this structure (laws, free set, mesh, hook)."""
+    """A cached :class:`GaitNLP` for this structure (laws, free set, mesh, hook, and the
+    registered parameter names: an NLP declares every registered parameter, so one built while a
+    user's law was registered must not serve a case after the law is unregistered)."""
     first = case.apex.leg if case.apex is not None else case.config.legs[0]
     key = (case.config, tuple(free), case.gait_quantity, gait_free, tuple(mesh), opts.degree,
-           opts.scheme, first, hook_key if hook is not None else None, opts.regularisation)
+           opts.scheme, first, hook_key if hook is not None else None, opts.regularisation,
+           tuple(PARAM_SPECS))
     nlp = _NLP_CACHE.get(key)
     if nlp is None:
         nlp = GaitNLP(case.config, free, gait_quantity=case.gait_quantity, gait_free=gait_free,

@@ -77,5 +77,11 @@ def test_a_user_law_is_read_by_every_layer():
     finally:
         unregister_cop_law("omega2_user")
     assert "mu_user" not in PARAM_NAMES and "omega2_user" not in COP_LAWS
+    # the NLP built for omega2 while mu_user was registered declared it; it must not serve the
+    # same omega2 case now (it asked the case for mu_user: KeyError)
+    again = GaitProblem({"model": {**base, "cop": "omega2"},
+                         "params": {"k": 25.5, "td_angle": 0.35, "mu": 0.2},
+                         "apex_speed": 0.30}).solve()
+    assert again.solved and again.apex.y == pytest.approx(r_ref.apex.y, abs=1e-9), again.message
     with pytest.raises(ValueError, match="is not a COP law; choose one of"):
         laws.cop_law("omega2_user")
