@@ -178,8 +178,14 @@ def test_condition_spread_weighs_the_fit(lab, tmp_path):
     # fit weights: (cv_ref / cv)^2 over the spatio-temporal targets with a spread
     names = ["stance_time", "step_length", "single_support"]
     obj = FitObjective.from_subject(s, targets=names)
-    cv = {(n, l): s.spread[n][l] / s.targets[n][l] for n in names for l in ("R", "L")
-          if n in s.spread and l in s.spread[n] and s.spread[n][l] > 0}
+    # ... over every target the objective holds (the walking speed joins the named ones: it is
+    # data whenever the subject carries it, issue 12)
+    def _sd_val(n, l):
+        sd, val = s.spread.get(n), s.targets.get(n)
+        return (sd.get(l), val.get(l)) if isinstance(sd, dict) else (sd, val)
+    cv = {(n, l): _sd_val(n, l)[0] / abs(_sd_val(n, l)[1]) for n, l in obj.target_keys
+          if n in s.spread and (_sd_val(n, l)[0] or 0) > 0}
+    assert {n for n, _ in cv} >= set(names)
     ref = np.median(list(cv.values()))
     lo, hi = SPREAD_FACTOR_BOUNDS
     for (n, l), w in zip(obj.target_keys, obj.target_weights):
