@@ -265,3 +265,32 @@ def test_grf_panels_say_model_only_without_measured_curves(store):
     fig = plot_subject_grf({"tan": curves}, ["R", "L"], f.subject().nondimensional_grf())
     assert all("model vs data" in a.get_title() for a in fig.axes)
     plt.close("all")
+
+
+def test_estimation_section_states_dof_and_the_checks_outside(store, tmp_path):
+    """Issue 12: the report says per fit how many unknowns it estimates from how many data, and
+    which plausibility checks its gait fails; recomputed here from the stored records."""
+    from slipfit.fits.report.estimation import estimation_rows
+
+    d, fits = store
+    stored = load_store(d)
+    rows = estimation_rows(stored).set_index("fit")
+    assert list(rows.index) == [f.label for f in stored if f.solved]
+    doc = fits["heel_1__tan"]
+    dof = doc["dof"]
+    row = rows.loc[next(f.label for f in stored if f.solved)]
+    assert row["unknowns"] == len(dof["free"]) - len(dof["fixed_by_periodicity"])
+    assert row["independent data"] == dof["n_data"]
+    assert bool(row["over-determined"]) == (dof["n_data"] > row["unknowns"])
+    checks = doc["plausibility"]["checks"]
+    outside = [c["name"] for c in checks
+               if (c["lower"] is not None and c["value"] < c["lower"])
+               or (c["upper"] is not None and c["value"] > c["upper"])]
+    assert row["plausibility checks inside"] == f"{len(checks) - len(outside)}/{len(checks)}"
+    assert all(name in row["outside"] for name in outside)
+    if not outside:
+        assert row["outside"] == "none"
+    d2, _ = _copy(store, tmp_path)
+    build_report(d2, solution_map=False)
+    md = (d2 / "report.md").read_text()
+    assert "## What the fits estimate" in md

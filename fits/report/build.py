@@ -44,6 +44,7 @@ from slipfit.models.status import Status
 
 from ..cohort.store import StoredFit, StoreError, load_store, read_json_object, safe_name
 from ..fitting.metrics import GOOD_ERROR_PCT, median_and_share
+from .estimation import estimation_blocks
 from .render import Block, render_html, render_markdown
 from .tables import (error_summary, error_table, event_mismatch, flatten, model_curves,
                      thesis_subject_sum)
@@ -394,6 +395,7 @@ def _blocks(d: Path, fits: list[StoredFit], table: pd.DataFrame, figs: dict[str,
             if legs in heat:
                 b.append(("img", (f"absolute relative error per fit and target, legs "
                                   f"{', '.join(legs)}", heat[legs])))
+    b += estimation_blocks(fits)
     b.append(("h2", "Figures per subject"))
     for sid, s in figs.items():
         b.append(("h3", f"Subject {sid}"))
