@@ -5,6 +5,7 @@ import argparse
 import os
 import sys
 
+from slipfit.fits.cohort.cv import CV_MODES, check_cv_mode, headline
 from slipfit.fits.cohort.run import run_cohort, stop_on_sigterm
 from slipfit.fits.cohort.summary import format_number
 from slipfit.fits.cohort.variants import VARIANTS
@@ -21,6 +22,10 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidInput(f"--{name} {v}: must be >= 1")
     if args.timeout is not None and not args.timeout > 0:
         raise InvalidInput(f"--timeout {args.timeout:g}: must be a positive number of seconds")
+    try:
+        check_cv_mode(args.cv)
+    except ValueError as exc:
+        raise InvalidInput(str(exc)) from None
     check_output_dir(args.out)
     try:
         with stop_on_sigterm():
@@ -28,7 +33,8 @@ def run(args: argparse.Namespace) -> int:
                              workers=args.workers if args.workers is not None else (os.cpu_count() or 1),
                              scheduler=args.scheduler, starts=args.starts, seed=args.seed,
                              timeout_s=args.timeout, subject_ids=args.subjects,
-                             progress=not args.no_progress, identifiability=args.identifiability)
+                             progress=not args.no_progress, identifiability=args.identifiability,
+                             cv=args.cv)
     except ImportError as exc:  # --scheduler without the dask extra
         raise InvalidInput(str(exc)) from None
     except KeyboardInterrupt:
@@ -47,6 +53,10 @@ def run(args: argparse.Namespace) -> int:
             e = s["errors"]["ours"]
             print(f"  {name}: median error {format_number(e['median_pct'])} %, share < 10 % "
                   f"{format_number(e['share_below_10'], '.2f')} over {e['n_subjects']} solved subjects")
+    if res.cv_summary:
+        for name in res.cv_summary["variants"]:
+            print("  " + headline(res.cv_summary, name))
+        print(f"cross-validation: {res.store.root / 'cv.csv'}, {res.store.root / 'cv_summary.json'}")
     print(f"results: {res.store.results_path}")
     return EXIT_OK if res.all_solved else EXIT_FAILED
 
@@ -71,6 +81,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--subjects", default=None, metavar="ID1,ID2", help="only these subject ids")
     p.add_argument("--no-identifiability", dest="identifiability", action="store_false",
                    help="skip the free parameters' identifiability (on by default)")
+    p.add_argument("--cv", default=None, metavar="MODE",
+                   help=f"also cross-validate: {', '.join(CV_MODES)} (each target value left out in "
+                        "turn and predicted by the fit to the rest; DIR/cv.csv, DIR/cv_summary.json)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p

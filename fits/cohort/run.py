@@ -30,6 +30,7 @@ from slipfit.models.status import Status
 
 from ..subjects.subject import Subject
 from .batch import FitTask, run_tasks
+from .cv import check_cv_mode, cv_tasks, write_cv
 from .store import CohortStore, fit_row, now_iso
 from .summary import write_summary
 from .variants import VARIANTS, resolve_variants, subject_options
@@ -149,6 +150,8 @@ class CohortRun:
         Pairs fitted by this run, and pairs already stored with a final status.
     summary : dict or None
         :func:`cohort_summary` of the store (when written).
+    cv_summary : dict or None
+        :func:`slipfit.fits.cohort.cv.cv_summary` (with ``cv``).
     problems : dict
         Stored fit files that were unreadable or invalid (refitted): ``{file name: why}``.
     lock_note : str or None
@@ -161,6 +164,7 @@ class CohortRun:
     fitted: list[tuple[str, str]] = field(default_factory=list)
     skipped: list[tuple[str, str]] = field(default_factory=list)
     summary: dict[str, Any] | None = None
+    cv_summary: dict[str, Any] | None = None
     problems: dict[str, str] = field(default_factory=dict)
     lock_note: str | None = None
 
@@ -222,7 +226,7 @@ def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: 
                subject_ids: Sequence[str] | str | None = None, progress: bool = True,
                identifiability: bool = True, solve_options: Mapping[str, Any] | None = None,
                variants: Mapping[str, Mapping[str, Any]] | None = None,
-               summary: bool = True) -> CohortRun:
+               summary: bool = True, cv: str | None = None) -> CohortRun:
     """Fit every (subject, variant) pair of a cohort into the folder ``out``.
 
     Parameters
@@ -249,6 +253,10 @@ def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: 
         See :func:`subject_options`.
     summary : bool
         Write ``summary.json`` and ``summary.md`` at the end.
+    cv : "leave-one-target-out", optional
+        Also run the cross-validation fits (:mod:`.cv`: one task per subject, variant and
+        held-out target value, stored like any other fit) and write ``cv.csv`` and
+        ``cv_summary.json`` (``CohortRun.cv_summary``).
 
     A pair whose JSON is stored with a final status (solved, failed) and the same fit options is
     skipped; timeouts, lost workers and everything else are (re)fitted.  Each finished fit is
@@ -259,12 +267,16 @@ def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: 
     names = resolve_variants(models, table)
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers = {workers!r} must be an integer >= 1")
+    check_cv_mode(cv)
     subjects, desc = load_subjects(source, subject_ids)
     tasks = build_tasks(subjects, names, starts=starts, seed=seed, timeout_s=timeout_s,
                         identifiability=identifiability, solve_options=solve_options, variants=table)
+    extra = [] if cv is None else cv_tasks(subjects, names, starts=starts, seed=seed, timeout_s=timeout_s,
+                                           solve_options=solve_options, variants=table, mode=cv)
+    tasks += extra
     store = CohortStore(out)
     batch = {"starts": starts, "seed": seed, "timeout_s": timeout_s, "identifiability": identifiability,
-             "solve_options": dict(solve_options or {})}
+             "solve_options": dict(solve_options or {}), "cv": cv}
     with store.lock() as lock:  # one writer per folder (StoreLocked names the other one)
         config = _config(store, desc, names, table, batch)
         run = {"run": len(config["runs"]) + 1, "started": now_iso(), "finished": None,
@@ -296,6 +308,8 @@ def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: 
                            skipped, problems=dict(store.problems), lock_note=lock.note)
         if summary:
             result.summary = write_summary(store.root)
+        if cv is not None:
+            result.cv_summary = write_cv(store.root, subjects, extra, cv)
     return result
 
 

@@ -22,6 +22,7 @@ from ..fitting.quality import quality_warnings
 from ..subjects.datasets import (DATA_PACKAGE, LAWS, THESIS_HEADLINE_LAW, THESIS_TABLES,
                                  stroke_subject_id, stroke_table, thesis_error_tables, thesis_errors)
 from .store import CohortStore, now_iso, write_json_atomic, write_text_atomic
+from .cv import is_cv_variant
 from .variants import VARIANTS
 
 #: The thesis' own acceptance band of a symmetry ratio r_model / r_data (line 3483-3484).
@@ -200,6 +201,8 @@ def cohort_summary(docs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Summary of stored fit documents, per model variant (see :func:`write_summary`)."""
     by_variant: dict[str, list[Mapping[str, Any]]] = {}
     for d in docs:
+        if is_cv_variant(d["model_variant"]):  # cross-validation fits: cv_summary.json (.cv)
+            continue
         by_variant.setdefault(d["model_variant"], []).append(d)
     order = [v for v in VARIANTS if v in by_variant] + sorted(set(by_variant) - set(VARIANTS))
     for v in order:
