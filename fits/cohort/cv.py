@@ -327,6 +327,8 @@ def cv_summary(table: pd.DataFrame, docs: Mapping[tuple[str, str], Mapping[str, 
                                              for t, l in zip(g.target, g.leg))),
             "n_subjects": int(g.subject_id.nunique()), "baseline_values": int(len(base)),
             "thesis_law": law, "thesis": _thesis(law, list(dict.fromkeys(g.subject_id))),
+            "thesis_note": None if variant in THESIS_TABLES else
+            f"the thesis fitted no {variant!r} model: compared with its {law} (Err_sim, fitted)",
             "dof": dof}
     return out
 
@@ -349,14 +351,14 @@ def headline(summary: Mapping[str, Any], variant: str) -> str:
             f"other-leg baseline {_pct(b['median_pct'])} % | thesis {_pct(th.get('median_pct'))} %")
 
 
-def _json_safe(obj: Any) -> Any:
+def json_safe(obj: Any) -> Any:
     """inf -> the string "inf" (JSON has no infinity); recursively."""
     if isinstance(obj, float) and not math.isfinite(obj):
         return "inf" if obj > 0 else ("-inf" if obj < 0 else None)
     if isinstance(obj, Mapping):
-        return {k: _json_safe(v) for k, v in obj.items()}
+        return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
+        return [json_safe(v) for v in obj]
     return obj
 
 
@@ -369,7 +371,7 @@ def write_cv(out: str | Path, subjects: Sequence[Subject], tasks: Sequence[FitTa
     table = cv_table(docs, subjects, tasks)
     summary = cv_summary(table, docs, mode)
     table.to_csv(store.root / "cv.csv", index=False)
-    write_json_atomic(store.root / "cv_summary.json", _json_safe(summary))
+    write_json_atomic(store.root / "cv_summary.json", json_safe(summary))
     return summary
 
 

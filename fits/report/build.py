@@ -42,11 +42,12 @@ import pandas as pd
 
 from slipfit.models.status import Status
 
+from ..cohort.cv import is_cv_variant, json_safe, read_cv_summary
 from ..cohort.store import StoredFit, StoreError, load_store, read_json_object, safe_name
 from ..fitting.metrics import GOOD_ERROR_PCT, median_and_share
 from .render import Block, render_html, render_markdown
-from .tables import (error_summary, error_table, event_mismatch, flatten, model_curves,
-                     thesis_subject_sum)
+from .tables import (cv_lead_table, dof_table, error_summary, error_table, event_mismatch, flatten,
+                     model_curves, thesis_subject_sum)
 
 FIGURES_DIR = "figures"
 _FIGURE_PATTERNS = ("grf_*.png", "cop_*.png", "errors_*.png", "solution_map*.png")
@@ -273,6 +274,10 @@ def build_report(directory: str | Path, *, solution_map: bool = True,
     t0 = time.perf_counter()
     d = Path(directory)
     fits = load_store(d, subjects)
+    # cross-validation fits are summarised by the lead table (cv_summary.json), not drawn
+    cv_fits = [f for f in fits if is_cv_variant(f.model)]
+    fits = [f for f in fits if not is_cv_variant(f.model)] or fits
+    cv = read_cv_summary(d)
     if map_grid < 1:
         raise StoreError(f"map_grid = {map_grid} must be >= 1")
     fig_dir = d / FIGURES_DIR
@@ -303,8 +308,9 @@ def build_report(directory: str | Path, *, solution_map: bool = True,
     keep = {Path(p).name for p in written} | ({Path(map_csv).name} if map_csv else set())
     _clean_figures(fig_dir, keep)
 
-    blocks = _blocks(d, fits, table, figs, heat, map_png, map_text, solution_map, config,
-                     summary, notes, subjects)
+    lead = _lead_blocks(d, fits, cv, len(cv_fits))
+    blocks = [("h1", f"slipfit report: {d.name}")] + lead + _blocks(
+        d, fits, table, figs, heat, map_png, map_text, solution_map, config, summary, notes, subjects)[1:]
     md = d / "report.md"
     md.write_text(render_markdown(blocks), encoding="utf-8")
     html_path = None
@@ -313,6 +319,43 @@ def build_report(directory: str | Path, *, solution_map: bool = True,
         html_path.write_text(render_html(blocks, f"slipfit report: {d.name}"), encoding="utf-8")
     return Report(md, html_path, [d / p for p in written], fits, d / map_png if map_png else None,
                   time.perf_counter() - t0, notes)
+
+
+REPORT_SUMMARY = ("report_summary.json", "report_summary.csv")
+"""The report's own summary files: the lead table (and the fits' degrees of freedom)."""
+
+
+def _lead_blocks(d: Path, fits: Sequence[StoredFit], cv: Mapping[str, Any] | None,
+                 n_cv_fits: int) -> list[Block]:
+    """The first page: the predictive (CV) error beside the fitted error, the no-model baseline
+    and the thesis' Table 4.5/4.6, and each fit's free quantities vs independent data; or that
+    no cross-validation was run.  Also written to ``DIR/report_summary.json`` / ``.csv``."""
+    dof = dof_table(fits, cv)
+    b: list[Block] = [("h2", "Predictive vs fitted error")]
+    lead = None
+    if cv is None:
+        b.append(("p", "No cross-validation was run on this store (`slipfit cohort ... --cv "
+                       "leave-one-target-out`): every error in this report is a FITTED error (the "
+                       "model matched the data it was given), not a prediction."))
+    else:
+        lead = cv_lead_table(cv)
+        b.append(("p", f"Cross-validation ({cv.get('mode')}, {n_cv_fits} CV fits in the store): each "
+                       "target value was left out in turn (absent from the objective and every "
+                       "constraint), the subject refitted, and the value predicted by the fitted "
+                       "gait. |relative error| %; a CV fit not solved is a miss (error inf, never "
+                       "below 10 %). The thesis' numbers are FITTED errors (Err_sim), not "
+                       "predictions. Rows per held-out value: `cv.csv`."))
+        b.append(("table", lead))
+    b.append(("p", "Degrees of freedom of each fit: free quantities, those the periodicity fixes, "
+                   "effective unknowns and independent data (the fit's `dof` record)."))
+    b.append(("table", dof))
+    out = {"cross_validation": None if cv is None else cv.get("mode"),
+           "lead_table": None if lead is None else json_safe(lead.to_dict(orient="records")),
+           "dof": json_safe(dof.to_dict(orient="records"))}
+    (d / REPORT_SUMMARY[0]).write_text(json.dumps(out, indent=2), encoding="utf-8")
+    (lead if lead is not None else pd.DataFrame(
+        [{"error": "no cross-validation was run", "median_pct": None}])).to_csv(d / REPORT_SUMMARY[1], index=False)
+    return b
 
 
 def _failure_text(f: StoredFit) -> str:

@@ -168,3 +168,53 @@ def thesis_subject_sum(summary: Mapping[str, Any] | None, model: str, subject_id
 
 def _num(v: Any) -> float | None:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+
+# ---------------------------------------------------------------------- cross-validation
+#: Rows of the report's lead table: (label, part of a cv_summary variant block, errors subset).
+_CV_ROWS = (("predictive (leave-one-target-out CV), every held-out value", "predictive", "all"),
+            ("predictive (CV), the thesis' six spatio-temporal values", "predictive", "six"),
+            ("fitted (the ordinary fit), the same values", "fitted", "all"),
+            ("fitted, the six", "fitted", "six"),
+            ("no-model baseline: the other leg's measured value (per-leg values)", "other_leg", "all"))
+
+
+def cv_lead_table(cv_summary: Mapping[str, Any]) -> pd.DataFrame:
+    """The report's first table: per model variant, the predictive (CV) error, the fitted error,
+    the no-model baseline and the thesis' Err_sim (Table 4.5/4.6), each as median |error| (%),
+    share below 10 % and n solved / attempted (a CV fit not solved is a miss, counted)."""
+    rows = []
+    for variant, v in (cv_summary.get("variants") or {}).items():
+        for label, part, subset in _CV_ROWS:
+            s = (v.get(subset) or {}).get(part) or {}
+            rows.append({"model": variant, "error": label, "median_pct": _num(s.get("median_pct")),
+                         "share_below_10": _num(s.get("share_below_10")),
+                         "solved / attempted": f"{s.get('n_solved', 0)}/{s.get('n_attempted', 0)}"})
+        th = v.get("thesis") or {}
+        for key, label in (("all", f"thesis {th.get('table', '')} Err_sim (fitted), all its subjects"),
+                           ("same_subjects", f"thesis {th.get('table', '')} Err_sim, this cohort's subjects")):
+            s = th.get(key)
+            if s:
+                rows.append({"model": variant, "error": label, "median_pct": _num(s.get("median_pct")),
+                             "share_below_10": _num(s.get("share_below_10")),
+                             "solved / attempted": f"{s.get('n_attempted', 0)} values"})
+    return pd.DataFrame(rows, columns=["model", "error", "median_pct", "share_below_10", "solved / attempted"])
+
+
+def dof_table(fits: Sequence[StoredFit], cv_summary: Mapping[str, Any] | None = None) -> pd.DataFrame:
+    """Each fit's free quantities against its independent data (the fit's ``dof`` record: free
+    quantities less those the periodicity fixes, targets and curve data), and with CV results
+    the independent data of its CV fits."""
+    rows = []
+    for f in fits:
+        dof = (f.data or {}).get("dof") or {}
+        cvd = (((cv_summary or {}).get("variants") or {}).get(f.model) or {}).get("dof", {}).get(f.subject_id) or {}
+        row = {"fit": f.label, "free": len(dof.get("free") or []) if dof else None,
+               "fixed by periodicity": len(dof.get("fixed_by_periodicity") or []) if dof else None,
+               "effective unknowns": dof.get("n_effective_unknowns"),
+               "independent data": dof.get("n_data"), "over-determined": dof.get("overdetermined")}
+        if cv_summary is not None:
+            row["CV fits: data"] = ",".join(str(n) for n in cvd.get("cv_n_data") or []) or None
+            row["CV fits not over-determined"] = cvd.get("cv_not_overdetermined")
+        rows.append(row)
+    return pd.DataFrame(rows)
