@@ -271,6 +271,7 @@ def test_estimation_section_states_dof_and_the_checks_outside(store, tmp_path):
     """Issue 12: the report says per fit how many unknowns it estimates from how many data, and
     which plausibility checks its gait fails; recomputed here from the stored records."""
     from slipfit.fits.report.estimation import estimation_rows
+    from slipfit.fits.report.tables import dof_table
 
     d, fits = store
     stored = load_store(d)
@@ -278,14 +279,21 @@ def test_estimation_section_states_dof_and_the_checks_outside(store, tmp_path):
     assert list(rows.index) == [f.label for f in stored if f.solved]
     doc = fits["heel_1__tan"]
     dof = doc["dof"]
-    row = rows.loc[next(f.label for f in stored if f.solved)]
-    assert row["unknowns"] == len(dof["free"]) - len(dof["fixed_by_periodicity"])
-    assert row["independent data"] == dof["n_data"]
-    assert bool(row["over-determined"]) == (dof["n_data"] > row["unknowns"])
+    label = next(f.label for f in stored if f.solved)
+    row, counts = rows.loc[label], dof_table(stored).set_index("fit").loc[label]
+    assert counts["effective unknowns"] == len(dof["free"]) - len(dof["fixed_by_periodicity"])
+    assert counts["independent data"] == dof["n_data"]
+    assert bool(row["over-determined"]) == (dof["n_data"] > counts["effective unknowns"])
+    from slipfit.fits.fitting.plausibility import MARGIN_TOLERANCE
+
     checks = doc["plausibility"]["checks"]
+    # outside: beyond a bound by more than the checks' tolerance (a re-simulated value within
+    # MARGIN_TOLERANCE of a bound the NLP imposed at its nodes counts as inside)
+    def tol(c):
+        return MARGIN_TOLERANCE * max(1.0, abs(c["value"]))
     outside = [c["name"] for c in checks
-               if (c["lower"] is not None and c["value"] < c["lower"])
-               or (c["upper"] is not None and c["value"] > c["upper"])]
+               if (c["lower"] is not None and c["value"] < c["lower"] - tol(c))
+               or (c["upper"] is not None and c["value"] > c["upper"] + tol(c))]
     assert row["plausibility checks inside"] == f"{len(checks) - len(outside)}/{len(checks)}"
     assert all(name in row["outside"] for name in outside)
     if not outside:

@@ -1,6 +1,6 @@
-"""The report's "What the fits estimate" section: per fit, its degrees of freedom (free
-quantities, those periodicity fixes, independent data), which parameters the data determine
-(identifiability), the return-map stability, the plausibility checks outside their range, and the
+"""The report's "What the fits estimate" section: per fit, whether it is over-determined (its
+free quantities and data are counted in the first page's table), which parameters the data
+determine (identifiability), the return-map stability, the plausibility checks outside their range, and the
 law errors the thesis tabulates (touchdown angle, mu, COP displacement) beside the thesis' own.
 
 Everything is read from the stored fit JSONs (``dof``, ``identifiability``, ``stability``,
@@ -66,7 +66,9 @@ def _law_errors(doc: dict[str, Any]) -> dict[str, float]:
 
 
 def estimation_rows(fits: Sequence[Any]) -> pd.DataFrame:
-    """One row per solved fit: dof, identifiability, stability, plausibility, law errors."""
+    """One row per solved fit: whether it is over-determined (the counts are the first page's
+    table, :func:`slipfit.fits.report.tables.dof_table`), identifiability, stability,
+    plausibility, law errors."""
     rows = []
     for f in fits:
         if not f.solved:
@@ -76,11 +78,7 @@ def estimation_rows(fits: Sequence[Any]) -> pd.DataFrame:
         det, weak, cond = _determined(doc.get("identifiability"))
         rho, word = _stability(doc.get("stability"))
         n_in, n_all, outside = _outside(doc.get("plausibility"))
-        row = {"fit": f.label,
-               "free": len(dof.get("free") or []),
-               "fixed by periodicity": ", ".join(dof.get("fixed_by_periodicity") or []) or "none",
-               "unknowns": dof.get("n_effective_unknowns"), "independent data": dof.get("n_data"),
-               "over-determined": dof.get("overdetermined"),
+        row = {"fit": f.label, "over-determined": dof.get("overdetermined"),
                "determined by the data": det, "not determined": weak, "condition number": cond,
                "largest abs(eig) of the return map": rho, "stability": word,
                "plausibility checks inside": f"{n_in}/{n_all}", "outside": outside}
@@ -124,8 +122,7 @@ def estimation_blocks(fits: Sequence[Any]) -> list[Block]:
         lambda s: s.split("/")[0] == s.split("/")[1]).sum())
     b.append(("p", f"Degrees of freedom, identifiability, stability and plausibility of every "
                    f"solved fit: {over} of {len(table)} are over-determined (more independent data "
-                   f"than effective unknowns: the free quantities less those the periodicity "
-                   f"fixes), {stable} have a stable return map (largest |eigenvalue| < 1), "
+                   f"than effective unknowns, counted in the first table), {stable} have a stable return map (largest |eigenvalue| < 1), "
                    f"{plaus} lie inside every plausibility check (slipfit.fits.fitting.plausibility). "
                    "'Determined by the data': parameters whose direction the data's sensitivity "
                    "matrix (implicit function theorem on the NLP) resolves."))
