@@ -8,7 +8,6 @@ adjusted R^2 per curve, symmetry ratios, the free quantities stopped by their bo
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,7 +33,9 @@ def gait_stability(result) -> dict[str, Any]:
     config = result.case.config
     try:
         ev = return_map_eigenvalues(config, result.params, result.apex)
-    except (RuntimeError, ValueError) as exc:
+    except RuntimeError as exc:  # the gait falls: the message says "return map undefined: ..."
+        return {"spectral_radius": None, "eigenvalues": None, "stable": False, "note": str(exc)}
+    except ValueError as exc:
         return {"spectral_radius": None, "eigenvalues": None, "stable": False,
                 "note": f"return map undefined: {exc}"}
     mags = sorted((float(abs(v)) for v in ev), reverse=True)

@@ -37,8 +37,7 @@ def _stability(stab: Any) -> tuple[float | None, str]:
         return None, "not computed"
     rho = stab.get("spectral_radius")
     if rho is None:
-        note = str(stab.get("note") or "undefined")
-        return None, note.replace("return map undefined: return map undefined", "return map undefined")
+        return None, str(stab.get("note") or "return map undefined")
     return float(rho), "stable" if stab.get("stable") else "unstable"
 
 
