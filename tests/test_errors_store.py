@@ -103,7 +103,10 @@ def test_two_concurrent_cohort_runs(tmp_path):
     d = tmp_path / "out"
     argv = [sys.executable, "-m", "slipfit", "cohort", str(csv), "--models", "fixed", "--out", str(d),
             "--workers", "1", "--starts", "1", "--no-progress"]
-    first = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the first run with 8 starts a subject: with 1 its two fits (seconds each on an idle
+    # machine) could end before the second process had imported slipfit, which then ran normally
+    first = subprocess.Popen([*argv, "--starts", "8"], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.time() + 60
         while not (d / "cohort.lock").is_file() or not (d / "cohort.lock").read_text():
