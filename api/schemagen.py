@@ -269,6 +269,10 @@ FIT_OPTION_TYPES: dict[str, Any] = {
     "stability": lambda: {"enum": list(_fit_modes()[1]),
                           "description": "the best gait's return-map stability: reported, used "
                                          "to select among optima, or off"},
+    "uncertainty": lambda: {"type": ["null", "boolean", "object"],
+                            "x-expected": "null, true, false or an object {method, level, noise_pct}",
+                            "description": "confidence intervals (fields checked by "
+                                           "slipfit.fits.fitting.uncertainty.UncertaintyOptions)"},
     "progress": lambda: {"description": "a callable called with each finished start (Python API "
                                         "only)"},
 }

@@ -21,7 +21,7 @@ def _register_helper(name: str) -> None:
     spec.loader.exec_module(mod)
 
 
-for _helper in ("_slip_synth", "_fit_synth", "_lab_facts", "_indep_walker", "_cohort_subjects"):
+for _helper in ("_slip_synth", "_fit_synth", "_lab_facts", "_indep_walker", "_cohort_subjects", "_coverage"):
     _register_helper(_helper)
 
 SHARED = Path(os.environ.get("SLIPFIT_SHARED") or Path(__file__).resolve().parents[2] / "shared")

@@ -302,3 +302,32 @@ def test_estimation_section_states_dof_and_the_checks_outside(store, tmp_path):
     build_report(d2, solution_map=False)
     md = (d2 / "report.md").read_text()
     assert "## What the fits estimate" in md
+
+
+def test_interval_section_reads_the_stored_intervals_and_counts_ratios(store, tmp_path):
+    """Issue 14: the report's "How sure the estimates are" lists each solved fit's intervals as
+    stored (or why it has none), and its headline counts the ratio intervals that exclude 1."""
+    from slipfit.fits.report.intervals import interval_rows, ratio_headline
+
+    d, fits = store
+    stored = load_store(d)
+    params, ratios = interval_rows(stored)
+    u = fits["heel_1__tan"]["uncertainty"]
+    row = params.set_index("fit").loc[next(f.label for f in stored if f.solved)]
+    if u.get("available"):
+        for lab, rec in u["params"].items():
+            lo, hi = (float(x) for x in re.findall(r"\[(\S+), (\S+)\]", row[lab])[0])
+            assert lo == pytest.approx(rec["lower"], rel=1e-3) and hi == pytest.approx(rec["upper"], rel=1e-3)
+    else:
+        assert row["intervals"] == u["reason"]
+    assert ratios.empty  # a symmetric fit has no per-leg ratio
+    table = pd.DataFrame([{"ratio": "k.MP/k.LP", "lower": lo, "upper": hi}
+                          for lo, hi in ((1.1, 1.5), (0.5, 0.9), (0.9, 1.2), (0.95, 1.01))])
+    assert ratio_headline(table).startswith("k.MP/k.LP: the interval excludes 1 in 2 of 4 fits "
+                                            "(1 above 1, 1 below)")
+    d2, _ = _copy(store, tmp_path)
+    build_report(d2, solution_map=False)
+    md = (d2 / "report.md").read_text()
+    assert "## How sure the estimates are" in md
+    summary = json.loads((d2 / "report_summary.json").read_text())
+    assert summary["ratio_intervals"] == []

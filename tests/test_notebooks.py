@@ -117,4 +117,12 @@ def test_stroke_cohort_notebook(tmp_path, monkeypatch):
     for row in res["k"]:
         if row["k~ MP"] is not None:
             assert row["k~ MP"] > 0 and row["k~ LP"] > 0
+    # every solved fit's MP/LP stiffness ratio has its interval (residual-estimated noise: the
+    # fits are over-determined), around the ratio of the two stored stiffnesses
+    with_iv = [r for r in res["k"] if r.get("MP/LP lower") is not None]
+    assert len(with_iv) == res["statuses"]["solved"]
+    for r in with_iv:
+        assert r["MP/LP lower"] < r["k~ MP"] / r["k~ LP"] < r["MP/LP upper"], r
+        assert r["interval excludes 1"] == (r["MP/LP lower"] > 1 or r["MP/LP upper"] < 1), r
+    assert res["k_ratio_intervals"]["n_excluding_1"] == sum(r["interval excludes 1"] for r in with_iv)
     print(f"stroke_cohort.ipynb (FAST): {wall:.0f} s")

@@ -32,6 +32,7 @@ def _progress(n: int, quiet: bool):
 def run(args: argparse.Namespace) -> int:
     """Fit the subject file of ``args``; exit 0 solved, 1 not solved, 2 invalid input."""
     from slipfit.fits.fitting.fit import fit
+    from slipfit.fits.fitting.uncertainty import summary_lines
     from slipfit.fits.subjects.subject import Subject
 
     if args.out:
@@ -48,6 +49,9 @@ def run(args: argparse.Namespace) -> int:
         opts["starts"] = args.starts
     if args.seed is not None:
         opts["seed"] = args.seed
+    if args.noise_pct is not None or args.level is not None:
+        opts["uncertainty"] = {k: v for k, v in (("noise_pct", args.noise_pct),
+                                                 ("level", args.level)) if v is not None}
     try:
         subject = Subject.from_dict(raw)
     except ValueError as exc:
@@ -73,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
     for name, row in (d.get("errors_pct") or {}).items():
         print(f"  {name}: " + ("  ".join(f"{k}: {v:.2f} %" for k, v in row.items())
                                if isinstance(row, dict) else f"{row:.2f} %"))
+    for line in summary_lines(d.get("uncertainty")):
+        print(line)
     for w in d.get("input_warnings") or []:
         print(f"input warning [{w['code']}]: {w['message']}")
     for w in d.get("quality_warnings") or []:
@@ -96,6 +102,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--free", help="comma-separated free quantities, e.g. k.MP,k.LP,apex_speed")
     p.add_argument("--starts", type=int, default=None, help="multistart size (default 8)")
     p.add_argument("--seed", type=int, default=None, help="multistart seed (default 0)")
+    p.add_argument("--noise-pct", type=float, default=None, metavar="P",
+                   help="stated relative SD (%%) of every datum for the confidence intervals "
+                        "(default: the subject's spread, else estimated from the residuals)")
+    p.add_argument("--level", type=float, default=None, metavar="L",
+                   help="confidence level of the intervals, in (0, 1) (default 0.9)")
     p.add_argument("--quiet", action="store_true",
                    help="no progress bar (none either when stderr is not a terminal)")
     p.set_defaults(func=run)

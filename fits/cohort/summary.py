@@ -97,6 +97,16 @@ def _k_pair(params: Mapping[str, Any] | None, legs: Sequence[str]) -> dict[str, 
     return {legs[0]: float(a), legs[1]: float(b), "ratio": float(a) / float(b)}
 
 
+def _k_interval(doc: Mapping[str, Any], legs: Sequence[str]) -> dict[str, Any] | None:
+    """The fit's interval of k.legs[0] / k.legs[1] (its ``uncertainty.ratios``), or None."""
+    u = doc.get("uncertainty") or {}
+    r = (u.get("ratios") or {}).get(f"k.{legs[0]}/k.{legs[1]}") if u.get("available") else None
+    if not r:
+        return None
+    return {"lower": r["lower"], "upper": r["upper"], "excludes_1": r["excludes_1"],
+            "level": u.get("level")}
+
+
 def _median(values: Sequence[float | None]) -> float | None:
     v = [x for x in values if x is not None and math.isfinite(x)]
     return float(np.median(v)) if v else None
@@ -159,6 +169,7 @@ def _variant_summary(variant: str, docs: Sequence[Mapping[str, Any]]) -> dict[st
             "thesis_sim_pct": thesis["sim"].get(sid), "thesis_cum_pct": thesis["cum"].get(sid),
             "thesis_sim_sum_pct": sum(thesis["sim"][sid].values()) if thesis["sim"].get(sid) else None,
             "k": _k_pair(d.get("params"), legs) if solved else None,
+            "k_ratio_interval": _k_interval(d, legs) if solved else None,
             "thesis_k_sim": thesis["k_sim"].get(sid),
             "symmetry": {n: _nan_none((sym.get(n) or {}).get("ratio")) for n in sym} if solved else None,
             "thesis_symmetry": thesis["symmetry"].get(sid),
@@ -186,6 +197,9 @@ def _variant_summary(variant: str, docs: Sequence[Mapping[str, Any]]) -> dict[st
         },
         "k_mp_lp": {"median_ratio": _median(k_ratios),
                     "share_first_leg_stiffer": float(np.mean([r > 1 for r in k_ratios])) if k_ratios else None,
+                    "n_with_interval": sum(1 for p in per_subject if p["k_ratio_interval"]),
+                    "n_interval_excludes_1": sum(1 for p in per_subject if (p["k_ratio_interval"] or {}).get("excludes_1")),
+                    "n_interval_above_1": sum(1 for p in per_subject if (p["k_ratio_interval"] or {}).get("lower", 0) > 1),
                     "thesis_sim_median_ratio": _median(thesis_k),
                     "thesis_sim_share_mp_stiffer": float(np.mean([r > 1 for r in thesis_k]))},
         "symmetry": {"band": list(SYMMETRY_BAND),
@@ -241,7 +255,9 @@ def _md_variant(s: Mapping[str, Any]) -> list[str]:
     k = s["k_mp_lp"]
     lines += ["", f"k~ first/second leg (MP/LP): median ratio ours {format_number(k['median_ratio'], '.2f')} "
               f"(first leg stiffer in {format_number(k['share_first_leg_stiffer'], '.2f')}), thesis sim "
-              f"{format_number(k['thesis_sim_median_ratio'], '.2f')} ({format_number(k['thesis_sim_share_mp_stiffer'], '.2f')}).", ""]
+              f"{format_number(k['thesis_sim_median_ratio'], '.2f')} ({format_number(k['thesis_sim_share_mp_stiffer'], '.2f')}). "
+              f"With its confidence interval in {k['n_with_interval']} fits: the interval excludes 1 in "
+              f"{k['n_interval_excludes_1']} ({k['n_interval_above_1']} with the first leg stiffer).", ""]
     sy = s["symmetry"]
     lines += [f"symmetry r_model/r_data, share in ({sy['band'][0]}, {sy['band'][1]}): step length ours "
               f"{format_number(sy['ours']['step_length']['share_in_band'], '.2f')}, thesis sim "

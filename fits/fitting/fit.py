@@ -57,6 +57,10 @@ plausibility : None, bool or dict
     none (False).
 stability : "report", "select" or "off"
     The apex return map's largest |eigenvalue| of the best gait (default ``"report"``).
+uncertainty : None, bool or dict
+    Confidence intervals of the free quantities, the outputs and the per-leg parameter ratios
+    (:mod:`slipfit.fits.fitting.uncertainty`): ``{"method": "gauss-newton" | "off", "level": 0.9,
+    "noise_pct": None}``; None/True the defaults, False none.  In the result's ``uncertainty``.
 
 A subject with GRF curves and no named model gets the real-walking defaults
 (:data:`slipfit.fits.fitting.options.REAL_WALKING_DEFAULTS`).  Every result carries ``dof``
@@ -83,6 +87,7 @@ from .objective import FitObjective, walking_speed_of
 from .options import STABILITY_SELECT_RATIO, FitConfig, resolve_config
 from .plausibility import PlausibilityTerms
 from .result import FitResult, gait_stability
+from .uncertainty import fit_uncertainty
 
 
 def _free_vars(cfg: FitConfig, config: ModelConfig, params: Params) -> list[FreeVar]:
@@ -155,8 +160,17 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
     records = run_multistart(problem, objective, free, params, n_starts=cfg.starts, seed=cfg.seed,
                              method=cfg.start_method, base=base, fallback=cfg.fallback,
                              gait_default=cfg.apex_speed, progress=options.get("progress"))
-    solved = [r for r in records if r.status == Status.SOLVED]
     notes = list(objective.dropped)
+    if base is not None and not any(r.status == Status.SOLVED for r in records):
+        # a warm start is a speed-up, never a different answer: without one solved start the
+        # fit starts again as a cold one (the template gait continued to the data)
+        notes.append("the warm start solved no start (" + "; ".join(
+            f"start {r.index}: {r.reason}" for r in records) + "): fitted cold from the template gait")
+        records = run_multistart(problem, objective, free, params, n_starts=cfg.starts,
+                                 seed=cfg.seed, method=cfg.start_method, base=None,
+                                 fallback=cfg.fallback, gait_default=cfg.apex_speed,
+                                 progress=options.get("progress"))
+    solved = [r for r in records if r.status == Status.SOLVED]
     dof = degrees_of_freedom(config, [f.label for f in free], cfg.free, objective)
     if dof["warning"]:
         notes.append(dof["warning"])
@@ -187,6 +201,16 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
                 notes.append(res.identifiability["warning"])
         except Exception as exc:  # pragma: no cover - diagnostics must not sink a fit
             res.identifiability = {"warning": f"identifiability failed: {exc}", "params": {}}
+    if cfg.uncertainty.method != "off":
+        try:
+            res.uncertainty = fit_uncertainty(
+                best.result, objective, free, subj, dof, cfg.uncertainty,
+                eliminate=fixed_by_periodicity(config, cfg.free),
+                at_bound=[b["param"] for b in res.at_bounds()])
+            if not res.uncertainty.get("available"):
+                notes.append("intervals: " + res.uncertainty["reason"])
+        except Exception as exc:  # pragma: no cover - diagnostics must not sink a fit
+            res.uncertainty = {"available": False, "reason": f"intervals failed: {exc}"}
     res.wall_s = time.perf_counter() - t0
     return res
 

@@ -155,23 +155,28 @@ _IFT_FUNCTIONS: "weakref.WeakKeyDictionary[Any, dict[tuple, ca.Function]]" = wea
 IFT_PER_NLP = 8
 
 
-def _ift_function(nlp, objective: FitObjective, keys: list) -> ca.Function:
-    """The IFT function of ``nlp`` for these targets and curves (compiled once per NLP)."""
+def _ift_function(nlp, objective: FitObjective, keys: list) -> tuple[ca.Function, tuple[int, ...]]:
+    """The IFT function of ``nlp`` for these output keys and the objective's curves (compiled
+    once per NLP), and the number of residual rows of each curve (in ``objective.curves`` order)."""
     per_nlp = _IFT_FUNCTIONS.setdefault(nlp, {})
     key = (tuple(keys), objective.key)
-    fn = per_nlp.get(key)
-    if fn is None:
+    entry = per_nlp.get(key)
+    if entry is None:
         sym = nlp.symbols
         out = sym.spatiotemporal()
         y = ca.vertcat(*[out[n][l] if l is not None else out[n] for n, l in keys]) if keys else ca.SX(0, 1)
-        r = objective.curve_residuals(sym)
+        sizes, r = [], []
+        for _, s, diff, wpar in objective._curve_mismatch(sym):
+            rows = objective.residual_rows(s, diff, wpar)
+            sizes.append(len(rows))
+            r.extend(rows)
         rv = ca.vertcat(*r) if r else ca.SX(0, 1)
         fn = ca.Function("ift", [nlp.x, nlp.p], [nlp.g, ca.jacobian(nlp.g, nlp.x), y,
                                                  ca.jacobian(y, nlp.x), rv, ca.jacobian(rv, nlp.x)])
         if len(per_nlp) >= IFT_PER_NLP:
             per_nlp.pop(next(iter(per_nlp)))
-        per_nlp[key] = fn
-    return fn
+        entry = per_nlp[key] = (fn, tuple(sizes))
+    return entry
 
 
 def _to_sparse(m: ca.DM) -> Any:
@@ -218,7 +223,8 @@ def sparse_lstsq(A, B: np.ndarray, rtol: float = 1e-8) -> np.ndarray:
 
 
 def ift_jacobian(result, objective: FitObjective, free: list[FreeVar],
-                 eliminate: Sequence[str] = ()) -> dict[str, Any]:
+                 eliminate: Sequence[str] = (),
+                 outputs: Sequence[tuple[str, str | None]] = ()) -> dict[str, Any]:
     """d(outputs)/d(free) of the periodic gait at a solution, by the implicit function theorem.
 
     The equality constraints and active inequalities g(w, theta) = 0 of the NLP define the
@@ -231,7 +237,8 @@ def ift_jacobian(result, objective: FitObjective, free: list[FreeVar],
     them, and the least squares would average two incompatible responses)."""
     nlp = result.nlp
     keys = list(objective.target_keys)
-    fn = _ift_function(nlp, objective, keys)
+    extra = [k for k in outputs]
+    fn, sizes = _ift_function(nlp, objective, keys + extra)
     x = result.x
     gv = float(result.apex.vx) if nlp.gait_quantity == "apex_speed" else float(result.case.gait_value)
     p = nlp.parameter_vector(result.params, gv, objective.hook_values())
@@ -259,14 +266,17 @@ def ift_jacobian(result, objective: FitObjective, free: list[FreeVar],
     A = Jg[rows][:, w_idx].tocsc()
     B = Jg[rows][:, theta_idx].toarray()
     dw = sparse_lstsq(A, -B)
-    J = Jy[:, theta_idx] + Jy[:, w_idx] @ dw if keys else np.zeros((0, len(theta_idx)))
+    Jall = Jy[:, theta_idx] + Jy[:, w_idx] @ dw if keys or extra else np.zeros((0, len(theta_idx)))
+    J, J_out = Jall[:len(keys)], Jall[len(keys):]
+    y, y_out = y[:len(keys)], y[len(keys):]
     Jc = Jr[:, theta_idx] + Jr[:, w_idx] @ dw if Jr.shape[0] else np.zeros((0, len(theta_idx)))
     note = f"{int(active.sum())} active constraints, {len(w_idx)} trajectory unknowns"
     if active.sum() < len(w_idx):
         note += " (under-determined: minimum-norm response)"
     th = np.array([x[i] for i in theta_idx])
-    return {"J": J, "y": y, "theta": th, "J_curves": Jc, "note": note,
-            "labels": [f.label for f in free], "eliminated": list(eliminate)}
+    return {"J": J, "y": y, "theta": th, "J_curves": Jc, "r_curves": rv.ravel(),
+            "curve_sizes": sizes, "J_outputs": J_out, "y_outputs": y_out, "output_keys": extra,
+            "note": note, "labels": [f.label for f in free], "eliminated": list(eliminate)}
 
 
 def identifiability_of(result, objective: FitObjective, free: list[FreeVar],

@@ -246,7 +246,8 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
     :mod:`slipfit.fits.fitting.startgait` continued to the subject's data (if that fails: the given start
     values from a forward-simulation guess, with the ocp layer's homotopy); the remaining starts are the
     given start values and then the quasi-random ones, each solved from the best trajectory so far
-    with its own parameter values."""
+    with its own parameter values.  With ``base``, start 0 is ``base``'s own solution (its
+    trajectory and its parameter values), then the start values and the quasi-random ones."""
     records: list[StartRecord] = []
     best = base
     best_obj = math.inf
@@ -275,6 +276,9 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
         records.append(rec)
         if progress is not None:
             progress(rec)
+    else:  # a warm fit: its first start is the base's own solution (trajectory AND parameters)
+        at = free_values(base, free)
+        rows = [[at[f.label] for f in free]] + list(rows[:max(n_starts - 1, 0)])
     seed_of = _exploration_base(problem, best)
     for row in rows:
         i = len(records)
@@ -286,7 +290,42 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
         if rec.status == Status.SOLVED and rec.objective < best_obj:
             best, best_obj = rec.result, rec.objective
             seed_of = _exploration_base(problem, best)
+    polish_best(problem, objective, free, base_params, records, gait_default)
     return records
+
+
+#: A polished best replaces the start's solution when its objective is lower by this factor.
+POLISH_GAIN = 1.0 - 1e-6
+
+
+def polish_best(problem, objective, free: Sequence[FreeVar], base_params: Params,
+                records: list[StartRecord], gait_default: float | None = None) -> None:
+    """Re-solve the best solved start from its own trajectory and parameter values with fresh
+    IPOPT multipliers; keep the result (in that start's record, which says so) when it is
+    verified and its objective lower.
+
+    A start that ends a continuation can stop with IPOPT's success at a point that is not
+    stationary for the fit's objective (the barrier and multipliers carried over from the
+    continuation's last step satisfy the convergence test): measured on an independent walker's
+    asymmetric omega2 subject, start 0 stopped at objective 2.4e-4, k.MP 1.0 % off; a fresh
+    solve from that very point reached 2e-13 and the truth to 1e-8 in 20 iterations."""
+    solved = [r for r in records if r.status == Status.SOLVED and r.result is not None]
+    if not solved:
+        return
+    best = min(solved, key=lambda r: r.objective)
+    at = free_values(best.result, free)
+    t0 = time.perf_counter()
+    rec = solve_start(problem, objective, free, [at[f.label] for f in free], base_params,
+                      base=_exploration_base(problem, best.result), index=best.index,
+                      gait_default=gait_default, best_objective=best.objective)
+    if rec.status != Status.SOLVED or rec.objective >= POLISH_GAIN * best.objective:
+        return
+    best.reason = (f"{best.reason}; polished from its own solution (fresh multipliers): objective "
+                   f"{best.objective:.4g} -> {rec.objective:.4g}; {rec.reason}")
+    best.objective, best.values, best.result = rec.objective, rec.values, rec.result
+    best.iterations += rec.iterations
+    best.solves = list(best.solves) + list(rec.solves)
+    best.wall_s += time.perf_counter() - t0
 
 
 def _exploration_base(problem, best):

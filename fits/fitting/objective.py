@@ -345,11 +345,18 @@ class FitObjective:
         (their squares sum to the curve terms of the objective, up to the trapezoid rule)."""
         res = []
         for _, s, diff, wpar in self._curve_mismatch(sym):
-            n = len(s)
-            for i, d in enumerate(diff):
-                lo, hi = s[max(i - 1, 0)], s[min(i + 1, n - 1)]
-                res.append(ca.sqrt(wpar * ca.fmax(0.5 * (hi - lo), 1e-12)) * d)
+            res.extend(self.residual_rows(s, diff, wpar))
         return res
+
+    @staticmethod
+    def residual_rows(s: list, diff: list, wpar: Any) -> list:
+        """The residual rows of one curve (see :meth:`curve_residuals`)."""
+        n = len(s)
+        rows = []
+        for i, d in enumerate(diff):
+            lo, hi = s[max(i - 1, 0)], s[min(i + 1, n - 1)]
+            rows.append(ca.sqrt(wpar * ca.fmax(0.5 * (hi - lo), 1e-12)) * d)
+        return rows
 
     def hook_values(self) -> dict[str, Any]:
         hv: dict[str, Any] = {}

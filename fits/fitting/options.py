@@ -33,6 +33,7 @@ from slipfit.models.schema import validate
 from ..subjects.subject import Subject
 from .objective import WALKING_SPEED_MODES
 from .plausibility import PlausibilityOptions
+from .uncertainty import UncertaintyOptions
 
 #: Start region of the quasi-random starts (``start_box="walking"``), non-dimensional: the
 #: spring's and every registered law's ``walking_box`` (:func:`slipfit.models.laws.walking_box`,
@@ -47,7 +48,7 @@ FIT_REGULARISATION = 1e-6
 _OPTION_NAMES = ("model", "free", "params", "apex_speed", "apex_speed_mps", "weights", "targets",
                  "starts", "seed", "start_method", "start_box", "apex_speed_bounds",
                  "solve_options", "warm", "identifiability", "fallback", "walking_speed",
-                 "plausibility", "stability", "progress")
+                 "plausibility", "stability", "uncertainty", "progress")
 #: The option names (read by the schema generator, slipfit.schemagen).
 OPTION_NAMES = _OPTION_NAMES
 
@@ -234,12 +235,14 @@ class FitConfig:
     stability: str = "report"
     apex_speed_fixed: bool = False
     defaults: str | None = None  # "real walking": REAL_WALKING_DEFAULTS applied
+    uncertainty: UncertaintyOptions = UncertaintyOptions()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready copy, with ``ipopt_layers``: the merged IPOPT options of each kind of
         solve (:func:`ipopt_layers`)."""
         d = dict(self.__dict__)
         d["plausibility"] = self.plausibility.to_dict()
+        d["uncertainty"] = self.uncertainty.to_dict()
         d["apex_speed_bounds"] = list(self.apex_speed_bounds)
         d["ipopt_layers"] = ipopt_layers(self.solve_options)
         return copy.deepcopy(d)
@@ -305,4 +308,5 @@ def resolve_config(subject: Subject, options: Mapping[str, Any]) -> FitConfig:
                      bool(options.get("identifiability", True)),
                      bool(options.get("fallback", False)), ws,
                      PlausibilityOptions.from_option(options.get("plausibility")), stab, apex_fixed,
-                     "real walking" if real is not None else None)
+                     "real walking" if real is not None else None,
+                     UncertaintyOptions.from_option(options.get("uncertainty")))

@@ -73,6 +73,7 @@ class FitResult:
     dof: dict | None = None
     stability: dict | None = None
     plausibility: dict | None = None
+    uncertainty: dict | None = None
 
     @property
     def solved(self) -> bool:
@@ -308,6 +309,7 @@ class FitResult:
             "law_errors_pct": self.law_errors(),
             "stability": self.stability,
             "plausibility": self.plausibility,
+            "uncertainty": self.uncertainty,
         })
         out["quality_warnings"] = quality_warnings(out, self.gait)
         if self.best is not None:

@@ -46,6 +46,7 @@ from ..cohort.cv import is_cv_variant, json_safe, read_cv_summary
 from ..cohort.store import StoredFit, StoreError, load_store, read_json_object, safe_name
 from ..fitting.metrics import GOOD_ERROR_PCT, median_and_share
 from .estimation import estimation_blocks
+from .intervals import interval_blocks, interval_rows
 from .render import Block, render_html, render_markdown
 from .tables import (cv_lead_table, dof_table, error_summary, error_table, event_mismatch, flatten,
                      model_curves, thesis_subject_sum)
@@ -354,7 +355,8 @@ def _lead_blocks(d: Path, fits: Sequence[StoredFit], cv: Mapping[str, Any] | Non
     b.append(("table", dof))
     out = {"cross_validation": None if cv is None else cv.get("mode"),
            "lead_table": None if lead is None else json_safe(lead.to_dict(orient="records")),
-           "dof": json_safe(dof.to_dict(orient="records"))}
+           "dof": json_safe(dof.to_dict(orient="records")),
+           "ratio_intervals": json_safe(interval_rows(fits)[1].to_dict(orient="records"))}
     (d / REPORT_SUMMARY[0]).write_text(json.dumps(out, indent=2), encoding="utf-8")
     (lead if lead is not None else pd.DataFrame(
         [{"error": "no cross-validation was run", "median_pct": None}])).to_csv(d / REPORT_SUMMARY[1], index=False)
@@ -439,6 +441,7 @@ def _blocks(d: Path, fits: list[StoredFit], table: pd.DataFrame, figs: dict[str,
                 b.append(("img", (f"absolute relative error per fit and target, legs "
                                   f"{', '.join(legs)}", heat[legs])))
     b += estimation_blocks(fits)
+    b += interval_blocks(fits)
     b.append(("h2", "Figures per subject"))
     for sid, s in figs.items():
         b.append(("h3", f"Subject {sid}"))

@@ -31,7 +31,9 @@ Spread
     ingest``, ``slipfit ingest-dir``).  A fit weighs a target by its relative spread when the
     subject has one (:mod:`slipfit.fits.fitting.objective`).  A curve may carry its own spread:
     ``fx_sd``/``fy_sd`` (``p_sd``/``p_vertical_sd``) beside the values and ``n_stances``, the
-    number of stances averaged.
+    number of stances averaged.  ``spread.speed`` is the SD of ``speed_mps`` (m/s), the walking
+    speed, when it is not a target by name.  The confidence intervals of a fit
+    (:mod:`slipfit.fits.fitting.uncertainty`) take each datum's SD from here.
 
 The object never aliases or alters what the caller passed: every mutable input is deep-copied.
 
@@ -249,10 +251,12 @@ class Subject:
             raise ValueError(f"spread must be an object {{target: SD}}, got {self.spread!r}")
         clean: dict[str, Any] = {}
         for name, value in self.spread.items():
-            if name not in self.targets:
+            # the walking speed's SD may be given beside speed_mps (not a target by name)
+            walking = name == "speed" and name not in self.targets and bool(self.speed_mps)
+            if name not in self.targets and not walking:
                 raise ValueError(f"spread.{name}: no target {name!r} to be the spread of "
                                  f"(targets: {sorted(self.targets)})")
-            tv = self.targets[name]
+            tv = self.speed_mps if walking else self.targets[name]
             if isinstance(tv, dict):
                 if not isinstance(value, Mapping):
                     raise ValueError(f"spread.{name} is per leg like its target, got {value!r}")
