@@ -120,3 +120,28 @@ def test_bad_uncertainty_options_name_the_field(value, field):
     subj = _vbla_subject()
     with pytest.raises(ValueError, match="uncertainty"):
         fit(subj, free=["k", "rho"], starts=1, uncertainty=value)
+
+
+def test_profile_intervals_rise_as_the_linearisation_predicts():
+    """``method: "profile"``: each interval end is a RE-SOLVED fit with that quantity held
+    fixed, where the objective rose by q^2 V_jj / (H^-1)_jj.  At 2 % noise the Gauss-Newton ends
+    already give that rise within 15 % (an independent check of the IFT covariance against
+    re-solved gaits); at 10 % the profile ends are found where the rise meets it within the
+    module's tolerance, and they lie on either side of the estimate."""
+    from slipfit.fits.fitting.profile import PROFILE_RTOL
+
+    rng = np.random.default_rng(5)
+    from _coverage import noisy
+    subj = noisy(_vbla_subject(), 0.02, rng)
+    for noise, tol in ((2.0, 0.15), (10.0, PROFILE_RTOL)):
+        res = fit(subj, free=["k", "rho"], starts=1, identifiability=False, stability="off",
+                  uncertainty={"noise_pct": noise, "method": "profile"})
+        pr = res.uncertainty["profile"]
+        assert pr["available"]
+        for lab, rec in pr["params"].items():
+            assert rec["lower"] < rec["value"] < rec["upper"], (lab, rec)
+            for side in ("lower", "upper"):
+                assert rec[f"rise_{side}"] == pytest.approx(rec["target_rise"], rel=tol), (noise, lab, rec)
+            if noise == 2.0:
+                gn = res.uncertainty["params"][lab]
+                assert rec["lower"] == pytest.approx(gn["lower"], rel=1e-3)

@@ -49,9 +49,11 @@ def run(args: argparse.Namespace) -> int:
         opts["starts"] = args.starts
     if args.seed is not None:
         opts["seed"] = args.seed
-    if args.noise_pct is not None or args.level is not None:
+    if args.noise_pct is not None or args.level is not None or args.profile:
         opts["uncertainty"] = {k: v for k, v in (("noise_pct", args.noise_pct),
                                                  ("level", args.level)) if v is not None}
+        if args.profile:
+            opts["uncertainty"]["method"] = "profile"
     try:
         subject = Subject.from_dict(raw)
     except ValueError as exc:
@@ -107,6 +109,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         "(default: the subject's spread, else estimated from the residuals)")
     p.add_argument("--level", type=float, default=None, metavar="L",
                    help="confidence level of the intervals, in (0, 1) (default 0.9)")
+    p.add_argument("--profile", action="store_true",
+                   help="also profile intervals: each end a re-solved fit with that quantity held "
+                        "fixed (one fit per end and iteration)")
     p.add_argument("--quiet", action="store_true",
                    help="no progress bar (none either when stderr is not a terminal)")
     p.set_defaults(func=run)

@@ -59,8 +59,10 @@ stability : "report", "select" or "off"
     The apex return map's largest |eigenvalue| of the best gait (default ``"report"``).
 uncertainty : None, bool or dict
     Confidence intervals of the free quantities, the outputs and the per-leg parameter ratios
-    (:mod:`slipfit.fits.fitting.uncertainty`): ``{"method": "gauss-newton" | "off", "level": 0.9,
-    "noise_pct": None}``; None/True the defaults, False none.  In the result's ``uncertainty``.
+    (:mod:`slipfit.fits.fitting.uncertainty`): ``{"method": "gauss-newton" | "profile" | "off",
+    "level": 0.9, "noise_pct": None}``; None/True the defaults, False none.  In the result's
+    ``uncertainty`` ("profile": also the profile intervals of re-solved fits,
+    :mod:`slipfit.fits.fitting.profile`, in ``uncertainty.profile``).
 
 A subject with GRF curves and no named model gets the real-walking defaults
 (:data:`slipfit.fits.fitting.options.REAL_WALKING_DEFAULTS`).  Every result carries ``dof``
@@ -206,9 +208,13 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
             res.uncertainty = fit_uncertainty(
                 best.result, objective, free, subj, dof, cfg.uncertainty,
                 eliminate=fixed_by_periodicity(config, cfg.free),
-                at_bound=[b["param"] for b in res.at_bounds()])
+                at_bound=[b["param"] for b in res.at_bounds()], objective_value=best.objective)
             if not res.uncertainty.get("available"):
                 notes.append("intervals: " + res.uncertainty["reason"])
+            elif cfg.uncertainty.method == "profile":
+                from .profile import profile_intervals
+
+                res.uncertainty["profile"] = profile_intervals(res)
         except Exception as exc:  # pragma: no cover - diagnostics must not sink a fit
             res.uncertainty = {"available": False, "reason": f"intervals failed: {exc}"}
     res.wall_s = time.perf_counter() - t0

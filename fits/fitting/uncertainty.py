@@ -40,8 +40,10 @@ import numpy as np
 from slipfit.models.outputs import Keying, nlp_outputs
 from slipfit.models.params import PARAM_SPECS
 
-#: Interval methods of a fit (``uncertainty.method``): the Gauss-Newton sandwich, or none.
-UNCERTAINTY_METHODS = ("gauss-newton", "off")
+#: Interval methods of a fit (``uncertainty.method``): the Gauss-Newton sandwich, the sandwich
+#: and profile intervals of re-solved fits (:mod:`.profile`, one refit per end and iteration),
+#: or none.
+UNCERTAINTY_METHODS = ("gauss-newton", "profile", "off")
 DEFAULT_LEVEL = 0.90
 
 
@@ -51,7 +53,7 @@ class UncertaintyOptions:
 
     Parameters
     ----------
-    method : {"gauss-newton", "off"}
+    method : {"gauss-newton", "profile", "off"}
     level : float
         Two-sided confidence level of the intervals, in (0, 1).
     noise_pct : float or None
@@ -146,12 +148,15 @@ def _ends(value: float, se: float, q: float, log: bool) -> dict[str, Any]:
 
 
 def gauss_newton(d: Mapping[str, Any], objective, subject, dof: Mapping[str, Any] | None,
-                 opts: UncertaintyOptions, at_bound: Sequence[str] = ()) -> dict[str, Any]:
+                 opts: UncertaintyOptions, at_bound: Sequence[str] = (),
+                 objective_value: float | None = None) -> dict[str, Any]:
     """The sandwich covariance and intervals from an :func:`ift_jacobian` record ``d``.
 
     ``d`` must hold the target rows (``J``, ``y``), the curve rows (``J_curves``, ``r_curves``,
     ``curve_sizes``) and the outputs (``J_outputs``, ``y_outputs``, ``output_keys``; the stance
-    times among them).  Returns the JSON-ready record (see :func:`fit_uncertainty`)."""
+    times among them); ``objective_value``: the fit's objective there (without its scale; kept
+    with (E^T E)^+ for the profile intervals).  Returns the JSON-ready record (see
+    :func:`fit_uncertainty`)."""
     labels = list(d["labels"])
     theta = np.asarray(d["theta"], float)
     keep = [i for i, lab in enumerate(labels) if lab not in set(at_bound)]
@@ -245,6 +250,7 @@ def gauss_newton(d: Mapping[str, Any], objective, subject, dof: Mapping[str, Any
             "labels": kl, "covariance": C.tolist(), "rank": rank, "n_params": len(kl),
             "held_at_bounds": [lab for lab in labels if lab in set(at_bound)],
             "n_curve_clusters": n_curve_clusters, "params": params, "outputs": outputs,
+            "gn": {"h_inverse": Hp.tolist(), "objective": objective_value},
             "units": "non-dimensional (as params and outputs); SI in params_si / outputs_si"}
 
 
@@ -319,7 +325,8 @@ def to_si(record: Mapping[str, Any], scale, legs: Sequence[str]) -> dict[str, An
 
 
 def fit_uncertainty(result, objective, free, subject, dof, opts: UncertaintyOptions,
-                    eliminate: Sequence[str] = (), at_bound: Sequence[str] = ()) -> dict[str, Any]:
+                    eliminate: Sequence[str] = (), at_bound: Sequence[str] = (),
+                    objective_value: float | None = None) -> dict[str, Any]:
     """Intervals of a solved fit: the :func:`gauss_newton` record plus ``ratios`` and ``si``.
 
     ``result``: the best start's GaitResult; ``free``: the fit's FreeVars; ``eliminate``: the
@@ -329,7 +336,7 @@ def fit_uncertainty(result, objective, free, subject, dof, opts: UncertaintyOpti
     config = result.case.config
     legs = list(config.legs)
     d = ift_jacobian(result, objective, free, eliminate, outputs=output_keys(legs, config.symmetric))
-    rec = gauss_newton(d, objective, subject, dof, opts, at_bound)
+    rec = gauss_newton(d, objective, subject, dof, opts, at_bound, objective_value)
     if rec.get("available"):
         rec["ratios"] = ratios(rec, legs)
         rec["si"] = to_si(rec, subject.scale, legs)
@@ -349,6 +356,10 @@ def summary_lines(record: Mapping[str, Any] | None) -> list[str]:
             lines.append(f"  {lab}: {rec['value']:.4g} ({rec.get('note')})")
         else:
             lines.append(f"  {lab}: {rec['value']:.4g} [{rec['lower']:.4g}, {rec['upper']:.4g}]")
+    for lab, rec in ((record.get("profile") or {}).get("params") or {}).items():
+        lo, hi = rec.get("lower"), rec.get("upper")
+        lines.append(f"  {lab} (profile): " + (f"[{lo:.4g}, {hi:.4g}]" if lo is not None and hi is not None
+                                               else f"not found ({rec.get('note')})"))
     for name, rec in (record.get("ratios") or {}).items():
         lines.append(f"  {name}: {rec['value']:.4g} [{rec['lower']:.4g}, {rec['upper']:.4g}]"
                      + (" (excludes 1)" if rec["excludes_1"] else " (holds 1)"))
