@@ -35,4 +35,13 @@ def fit(subject: Mapping[str, Any], **options: Any) -> dict[str, Any]:
     return fit_dict(subject, **options)
 
 
-__all__ = ["__version__", "simulate", "solve", "fit"]
+def predict(fit: Any, walking_speed: float, **options: Any) -> dict[str, Any]:
+    """The RESULT of a fitted subject walking at ``walking_speed`` m/s (SPEC section 9 predict
+    contract); the twin of ``slipfit predict``.  ``fit``: a solved FIT dict (``slipfit.fit``) or a
+    :class:`slipfit.fits.fitting.result.FitResult`.  See :func:`slipfit.fits.fitting.predict.predict`."""
+    from slipfit.fits.fitting.predict import predict as _predict
+
+    return _predict(fit, walking_speed=walking_speed, **options)
+
+
+__all__ = ["__version__", "simulate", "solve", "fit", "predict"]
