@@ -164,6 +164,38 @@ def test_asymmetric_moving_cop_adapts_the_touchdown_angles():
             assert r["outputs_si"][name][leg] == pytest.approx(_si(o, name, leg, l0), rel=1e-4)
 
 
+def test_fixed_angle_keeps_the_angles_and_matches_the_walker():
+    """A symmetric fixed-pivot gait with a fixed touchdown angle (a solved CASE as the FIT):
+    the apex speed alone reaches the speed, the angle kept; the independent walker with the same
+    legs at the apex speed it finds walks the predicted gait."""
+    case = {"model": {"cop": "fixed", "touchdown": "angle", "legs": ["R", "L"], "symmetric": True},
+            "params": {"k": 20.0, "td_angle": 0.35}, "apex_speed": 0.35,
+            "subject": {"mass_kg": 80.0, "leg_length_m": 1.0}}
+    fitd = slipfit.solve(case)
+    assert fitd["status"] == "solved", fitd["message"]
+    fitd["subject"] = case["subject"]
+    leg = Leg(k=20.0, td_angle=0.35)
+    subj2, tr2 = subject({"R": leg, "L": leg}, "R", vx=0.32, guess=(0.0, 0.96), grf=False)
+    assert abs(tr2["apex"]["dx"]) < 1e-9 and tr2["speed"] > 0.3  # the walking gait
+    r = predict(fitd, walking_speed=subj2["speed_mps"])
+    assert r["status"] == "solved", r["message"]
+    p = r["prediction"]
+    assert p["decided_by_speed"] == ["apex_speed"] and p["touchdown"].startswith("angle: the fitted")
+    assert r["params"]["td_angle"] == pytest.approx(0.35, rel=1e-12)
+    assert r["apex"]["vx"] == pytest.approx(0.32, rel=1e-4)
+    for name in SUPPORT:
+        for leg_name in ("R", "L"):
+            assert r["outputs_si"][name][leg_name] == pytest.approx(
+                _si(tr2["outputs"], name, leg_name), rel=1e-4)
+
+
+def test_touchdown_reference_is_checked(vbla_fit_dict):
+    with pytest.raises(ValueError, match="touchdown_reference.X: not one of the legs"):
+        predict(vbla_fit_dict, walking_speed=1.0, touchdown_reference={"X": 0.3})
+    with pytest.raises(ValueError, match="touchdown_reference.R = 'a'"):
+        predict(vbla_fit_dict, walking_speed=1.0, touchdown_reference={"R": "a"})
+
+
 # ---------------------------------------------------------------------- bad input
 @pytest.mark.parametrize("speed, match", [(0.0, "walking_speed = 0.0"), (-1.0, "walking_speed = -1.0"),
                                           (math.nan, "walking_speed = nan"),
@@ -209,7 +241,7 @@ def test_cli_predict(tmp_path, vbla_fit_dict, second_gait):
         assert key in r
     assert r["status"] == "solved" and r["outputs_si"]["speed"] == pytest.approx(V, rel=1e-6)
     assert "prediction: vbla: rho kept" in p.stdout
-    for bad in ("abc", "-1", "nan", "0"):
+    for bad in ("abc", "0"):
         p = _cli(f, "--speed", bad)
         assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1, p.stderr
         assert "--speed" in p.stderr

@@ -17,7 +17,7 @@ What the speed decides (``prediction["decided_by_speed"]``):
   soft targets (the NLP's only objective, relative squared change), so the least change that
   reaches V is chosen.
 
-The fitted angles are the soft targets' reference (:func:`touchdown_reference`, the hook for a
+The fitted angles are the soft targets' reference (:func:`_touchdown_reference`, the hook for a
 future angle-speed law fitted over several speeds).  The solve continues from the fitted gait
 (simulated from the fit's apex) to V in steps (halved on failure).  V not reached: the closest
 solved gait, status not ``"solved"``, the message says the speed reached and why.
@@ -44,15 +44,18 @@ from slipfit.models.status import Status
 from slipfit.models.units import G, Scale
 from slipfit.ocp.solve import GaitProblem, GaitResult
 
-from .options import FIT_SOLVE_DEFAULTS
+from .options import CONTINUATION_JUMP_IPOPT, CONTINUATION_STEP_IPOPT, FIT_SOLVE_DEFAULTS
 
 #: Relative tolerance of the walking speed reached (the NLP holds it as an equality to IPOPT's
 #: constraint tolerance; this only guards against a solve that returned without it).
 SPEED_RTOL = 1e-6
 #: Objective scale of the soft targets (relative squared change): O(1) terms for IPOPT.
 SOFT_SCALE = 1.0e2
-#: Continuation: the first step is the whole way; a failed step is halved, at most this often.
+#: Continuation: the first step is the whole way; a failed step is halved; at most this many
+#: failed steps in all.
 MAX_HALVINGS = 6
+#: Continuation: most solves of one plan.
+MAX_SOLVES = 40
 #: NLP keep-close weight (the gait NLP's own regularisation of its free quantities): negligible,
 #: as in a fit (the soft targets decide among the gaits that reach V).
 PREDICT_REGULARISATION = 1e-6
@@ -185,14 +188,24 @@ def walking_speed_value(v: Any) -> float:
 
 
 # ---------------------------------------------------------------------- the law of the angle
-def touchdown_reference(inp: FitInput, speed_mps: float) -> dict[tuple[str, str], float]:
+def _touchdown_reference(inp: FitInput, speed_mps: float,
+                        given: Mapping[str, Any] | None = None) -> dict[tuple[str, str], float]:
     """Reference values of the touchdown law's parameter per leg at ``speed_mps`` (the soft
-    targets): the fitted values.  Hook: a fit over several speeds may carry a linear
-    angle-speed law (e.g. ``fit["touchdown_law"] = {leg: {"slope", "intercept"}}``); it would be
-    evaluated here at ``speed_mps``.  Not implemented: one speed's fit has no slope."""
+    targets where the speed decides it): ``given`` {leg: value} where the caller has them (an
+    angle-speed law evaluated at the speed, a measured angle), else the fitted values.
+
+    Hook: a fit over several speeds may carry a linear angle-speed law (e.g.
+    ``fit["touchdown_law"] = {leg: {"slope", "intercept"}}``); it would be evaluated here at
+    ``speed_mps``.  Not implemented: one speed's fit has no slope."""
     name = "td_angle" if inp.config.touchdown == "angle" else "rho"
     legs = inp.config.legs[:1] if inp.config.symmetric else inp.config.legs
-    return {(name, leg): float(inp.params.get(name, leg)) for leg in legs}
+    given = dict(given or {})
+    for leg, v in given.items():
+        if leg not in inp.config.legs:
+            raise ValueError(f"touchdown_reference.{leg}: not one of the legs {list(inp.config.legs)}")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"touchdown_reference.{leg} = {v!r} must be a finite number ({name})")
+    return {(name, leg): float(given.get(leg, inp.params.get(name, leg))) for leg in legs}
 
 
 @dataclass(frozen=True)
@@ -254,47 +267,64 @@ def _speed(result: GaitResult) -> float:
 
 
 def solve_at(problem: GaitProblem, objective: SpeedObjective, params: Params, warm: GaitResult,
-             speed: float, reference: Mapping[tuple[str, str], float]) -> GaitResult:
-    """One warm-started solve of ``problem`` at walking speed ``speed`` (non-dimensional)."""
+             speed: float, reference: Mapping[tuple[str, str], float],
+             ipopt: Mapping[str, Any] | None = None) -> GaitResult:
+    """One warm-started solve of ``problem`` at walking speed ``speed`` (non-dimensional);
+    ``ipopt``: this solve's IPOPT caps (default :data:`CONTINUATION_STEP_IPOPT`)."""
     va = float(warm.apex.vx) if warm.apex is not None else float(problem.case.gait_value)
     return problem.solve(params, va, warm=warm, hook_values=objective.values(speed, reference),
-                         homotopy=False)
+                         homotopy=False, ipopt=CONTINUATION_STEP_IPOPT if ipopt is None else ipopt)
 
 
 def continue_to(inp: FitInput, plan: Plan, params: Params, gait, v0: float, target: float,
                 reference: Mapping[tuple[str, str], float]) -> Outcome:
-    """Continue ``plan``'s gait from the simulated ``gait`` (walking at ``v0``) to walking speed
-    ``target`` (non-dimensional): the whole step first, halved on failure (:data:`MAX_HALVINGS`)."""
+    """Continue ``plan``'s gait from the simulated ``gait`` (walking at ``v0``, the fitted
+    parameters) to walking speed ``target`` (non-dimensional) and the soft targets'
+    ``reference``, both along s in [0, 1] (speed and reference interpolated linearly from the
+    fit's): the whole way first (IPOPT caps :data:`CONTINUATION_JUMP_IPOPT`), a failed step
+    halved (at most :data:`MAX_HALVINGS` failures in all; the later steps
+    :data:`CONTINUATION_STEP_IPOPT`), a step that succeeds doubled for the next until a step
+    has failed."""
     problem, obj = _problem(inp, plan)
     warm = problem.warm_point(gait, params)
+    fitted = {key: float(inp.params.get(*key)) for key in plan.soft}
+
+    def at(s: float) -> tuple[float, dict[tuple[str, str], float]]:
+        return v0 + s * (target - v0), {k: fitted[k] + s * (reference[k] - fitted[k]) for k in fitted}
+
     steps: list[dict[str, Any]] = []
     # the fitted gait itself on this problem's NLP (instant; gives duals and the mesh)
-    r = solve_at(problem, obj, params, warm, v0, reference)
-    steps.append({"speed": v0, "status": str(r.status), "iterations": r.iterations})
+    r = solve_at(problem, obj, params, warm, *at(0.0))
+    steps.append({"speed": v0, "s": 0.0, "status": str(r.status), "iterations": r.iterations})
     if not r.solved:
         return Outcome(plan, problem, obj, None, None, False, steps,
                        f"the fitted gait did not solve on the prediction NLP: {r.status}: {r.message}")
-    best, v = r, _speed(r)
-    step, halvings = target - v, 0
-    while abs(target - v) > SPEED_RTOL * target:
-        nxt = target if abs(target - v) <= abs(step) else v + step
-        r = solve_at(problem, obj, params, best, nxt, reference)
-        steps.append({"speed": nxt, "status": str(r.status), "iterations": r.iterations})
-        if r.solved and abs(_speed(r) / nxt - 1) <= 1e-4:
-            best, v = r, _speed(r)
+    best, s, ds, fails = r, 0.0, 1.0, 0
+    while s < 1.0:
+        nxt = min(1.0, s + ds)
+        v, ref = at(nxt)
+        r = solve_at(problem, obj, params, best, v, ref,
+                     ipopt=CONTINUATION_JUMP_IPOPT if len(steps) == 1 else None)
+        steps.append({"speed": v, "s": nxt, "status": str(r.status), "iterations": r.iterations})
+        if r.solved and abs(_speed(r) / v - 1) <= SPEED_RTOL:
+            best, s = r, nxt
+            ds = ds if fails else 2 * ds
             continue
-        halvings += 1
+        fails += 1
         why = f"{r.status}: {r.message}" if not r.solved else \
-            f"solved at walking speed {_speed(r):.6g} instead of {nxt:.6g}"
-        if halvings > MAX_HALVINGS:
-            return Outcome(plan, problem, obj, best, v, False, steps,
-                           f"the step to {nxt:.4g} failed after {MAX_HALVINGS} halvings ({why})")
-        step = (nxt - v) / 2
-    return Outcome(plan, problem, obj, best, v, True, steps)
+            f"solved at walking speed {_speed(r):.6g} instead of {v:.6g}"
+        if fails > MAX_HALVINGS or len(steps) >= MAX_SOLVES:
+            return Outcome(plan, problem, obj, best, _speed(best), False, steps,
+                           f"the step to walking speed {v:.4g} failed "
+                           + (f"({fails} failed steps)" if fails > MAX_HALVINGS
+                              else f"({MAX_SOLVES} solves)") + f": {why}")
+        ds = (nxt - s) / 2
+    return Outcome(plan, problem, obj, best, _speed(best), True, steps)
 
 
 def predict(fit: Any, walking_speed: float, *, intervals: bool = True,
-            fd_step: float | None = None) -> dict[str, Any]:
+            fd_step: float | None = None,
+            touchdown_reference: Mapping[str, float] | None = None) -> dict[str, Any]:
     """The RESULT of the fitted subject walking at ``walking_speed`` m/s (see the module
     docstring).
 
@@ -309,6 +339,11 @@ def predict(fit: Any, walking_speed: float, *, intervals: bool = True,
     fd_step : float, optional
         Relative finite-difference step of the propagation (default
         :data:`slipfit.fits.fitting.propagate.FD_STEP`).
+    touchdown_reference : dict, optional
+        {leg: value} of the touchdown law's parameter (``td_angle`` in rad, or ``rho``) the
+        soft targets hold where the speed decides it (default: the fitted values); e.g. an
+        angle-speed law's value at V.  Changes nothing where the speed decides only the apex
+        speed.
 
     Raises
     ------
@@ -321,7 +356,7 @@ def predict(fit: Any, walking_speed: float, *, intervals: bool = True,
     inp = fit_input(fit)
     factor = inp.scale.factor("speed")
     target = V / factor
-    reference = touchdown_reference(inp, V)
+    reference = _touchdown_reference(inp, V, touchdown_reference)
     gait = simulate(inp.config, inp.params, inp.apex, 2)
     if not gait.ok:
         raise ValueError(f"fit.apex: the fitted gait does not re-simulate ({gait.status}): "
@@ -336,7 +371,12 @@ def predict(fit: Any, walking_speed: float, *, intervals: bool = True,
     done = next((o for o in tried if o.reached), None)
     best = done or min((o for o in tried if o.result is not None),
                        key=lambda o: abs(o.speed - target), default=tried[-1])
-    return _result(inp, best, tried, V, v0, target, t0, intervals, fd_step, reference)
+    res = _result(inp, best, tried, V, v0, target, t0, intervals, fd_step, reference)
+    if best.plan.soft:
+        res["prediction"]["touchdown_reference"] = {
+            "values": {leg: v for (_, leg), v in reference.items()},
+            "from": "given (touchdown_reference)" if touchdown_reference else "the fit"}
+    return res
 
 
 def _result(inp: FitInput, out: Outcome, tried: Sequence[Outcome], V: float, v0: float,
