@@ -54,8 +54,15 @@ SOFT_SCALE = 1.0e2
 #: Continuation: the first step is the whole way; a failed step is halved; at most this many
 #: failed steps in all.
 MAX_HALVINGS = 6
+#: Continuation: largest step of the walking speed, relative to the fit's (None: the whole way
+#: first).  The gaits reaching a speed with adapted angles are not unique, and the least-change
+#: objective is a local one: on 2014001_C4_05 (1.42 m/s) small steps follow a branch whose
+#: angles grow (0.37 rad at 1.85 m/s, soft objective 8.7) until a single-support force reaches
+#: 0 there, while the whole-way jump (halved where it fails) lands on angles within 0.01 rad of
+#: the fit's up to 2.06 m/s.  Hence None: the jump first.
+MAX_SPEED_STEP: float | None = None
 #: Continuation: most solves of one plan.
-MAX_SOLVES = 40
+MAX_SOLVES = 60
 #: NLP keep-close weight (the gait NLP's own regularisation of its free quantities): negligible,
 #: as in a fit (the soft targets decide among the gaits that reach V).
 PREDICT_REGULARISATION = 1e-6
@@ -281,10 +288,11 @@ def continue_to(inp: FitInput, plan: Plan, params: Params, gait, v0: float, targ
     """Continue ``plan``'s gait from the simulated ``gait`` (walking at ``v0``, the fitted
     parameters) to walking speed ``target`` (non-dimensional) and the soft targets'
     ``reference``, both along s in [0, 1] (speed and reference interpolated linearly from the
-    fit's): the whole way first (IPOPT caps :data:`CONTINUATION_JUMP_IPOPT`), a failed step
-    halved (at most :data:`MAX_HALVINGS` failures in all; the later steps
-    :data:`CONTINUATION_STEP_IPOPT`), a step that succeeds doubled for the next until a step
-    has failed."""
+    fit's): steps of at most :data:`MAX_SPEED_STEP` of the fit's walking speed (default: the
+    whole way first; the first with
+    the IPOPT caps :data:`CONTINUATION_JUMP_IPOPT`, the later :data:`CONTINUATION_STEP_IPOPT`),
+    a failed step halved (at most :data:`MAX_HALVINGS` failures in all), a step that succeeds
+    doubled for the next (up to the largest) until a step has failed."""
     problem, obj = _problem(inp, plan)
     warm = problem.warm_point(gait, params)
     fitted = {key: float(inp.params.get(*key)) for key in plan.soft}
@@ -299,7 +307,9 @@ def continue_to(inp: FitInput, plan: Plan, params: Params, gait, v0: float, targ
     if not r.solved:
         return Outcome(plan, problem, obj, None, None, False, steps,
                        f"the fitted gait did not solve on the prediction NLP: {r.status}: {r.message}")
-    best, s, ds, fails = r, 0.0, 1.0, 0
+    span = abs(target - v0) / max(v0, 1e-9)
+    ds_max = min(1.0, MAX_SPEED_STEP / span) if span > 0 and MAX_SPEED_STEP else 1.0
+    best, s, ds, fails = r, 0.0, ds_max, 0
     while s < 1.0:
         nxt = min(1.0, s + ds)
         v, ref = at(nxt)
@@ -308,7 +318,7 @@ def continue_to(inp: FitInput, plan: Plan, params: Params, gait, v0: float, targ
         steps.append({"speed": v, "s": nxt, "status": str(r.status), "iterations": r.iterations})
         if r.solved and abs(_speed(r) / v - 1) <= SPEED_RTOL:
             best, s = r, nxt
-            ds = ds if fails else 2 * ds
+            ds = ds if fails else min(2 * ds, ds_max)
             continue
         fails += 1
         why = f"{r.status}: {r.message}" if not r.solved else \
