@@ -15,11 +15,12 @@ What the speed decides (``prediction["decided_by_speed"]``):
   "angle"``) or ``rho`` (``"vbla"``, only where the periodicity leaves no other freedom: VBLA's
   angle follows the velocity, rho is kept otherwise).  They are free with their fitted values as
   soft targets (the NLP's only objective, relative squared change), so the least change that
-  reaches V is chosen.
+  reaches V is chosen.  That optimum is local (several branches of gaits reach V): each
+  strategy of :data:`STRATEGIES` (a jump, steps of 10 %) is tried and the least change kept.
 
 The fitted angles are the soft targets' reference (:func:`_touchdown_reference`, the hook for a
 future angle-speed law fitted over several speeds).  The solve continues from the fitted gait
-(simulated from the fit's apex) to V in steps (halved on failure).  V not reached: the closest
+(simulated from the fit's apex) to V (steps halved on failure).  V not reached: the closest
 solved gait, status not ``"solved"``, the message says the speed reached and why.
 
 RESULT: the SPEC RESULT of the gait (``outputs_si`` with the subject's scale) plus
@@ -51,21 +52,28 @@ from .options import CONTINUATION_JUMP_IPOPT, CONTINUATION_STEP_IPOPT, FIT_SOLVE
 SPEED_RTOL = 1e-6
 #: Objective scale of the soft targets (relative squared change): O(1) terms for IPOPT.
 SOFT_SCALE = 1.0e2
-#: Continuation: the first step is the whole way; a failed step is halved; at most this many
-#: failed steps in all.
+#: Continuation: a failed step is halved; at most this many failed steps in a row.
 MAX_HALVINGS = 6
-#: Continuation: largest step of the walking speed, relative to the fit's (None: the whole way
-#: first).  The gaits reaching a speed with adapted angles are not unique, and the least-change
-#: objective is a local one: on 2014001_C4_05 (1.42 m/s) small steps follow a branch whose
-#: angles grow (0.37 rad at 1.85 m/s, soft objective 8.7) until a single-support force reaches
-#: 0 there, while the whole-way jump (halved where it fails) lands on angles within 0.01 rad of
-#: the fit's up to 2.06 m/s.  Hence None: the jump first.
+#: Continuation strategies tried for a plan with soft targets (largest step of the walking
+#: speed relative to the fit's; None: the whole way first, halved where it fails); the reached
+#: gait with the least change is kept.  The gaits reaching a speed with adapted angles are not
+#: unique and the least-change objective is a local one: on 2014001_C4_05 (1.42 m/s) steps of
+#: 0.05 m/s follow a branch whose angles grow (0.37 rad at 1.85 m/s, squared change 0.087) until
+#: a single-support force reaches 0, while the jump lands within 0.01 rad of the fit's angles up
+#: to 2.06 m/s; on 2014004_C4_02 jumps to 1.6565 and 1.65646 m/s landed on two optima (angles
+#: 0.284/0.287 vs 0.279/0.292 rad, squared change 3e-4 vs 3e-5).
+STRATEGIES: tuple[float | None, ...] = (None, 0.1)
 MAX_SPEED_STEP: float | None = None
 #: Continuation: most solves of one plan.
 MAX_SOLVES = 60
 #: NLP keep-close weight (the gait NLP's own regularisation of its free quantities): negligible,
 #: as in a fit (the soft targets decide among the gaits that reach V).
 PREDICT_REGULARISATION = 1e-6
+#: IPOPT settings of every prediction solve (over the fit's): optimality to 1e-10, since the
+#: least-change optimum lies in a flat valley where the fit's 1e-6 left the per-leg split of the
+#: angles wherever the iterations stopped (2014004_C4_02 at 1.6565 vs 1.65646 m/s: angles
+#: 0.284/0.287 vs 0.279/0.292 rad, step lengths 0.612/0.637 vs 0.600/0.651 m).
+PREDICT_IPOPT: dict[str, Any] = {"tol": 1e-10}
 #: Key of the walking-speed equality (NLP parameter, m-free non-dimensional speed).
 SPEED_KEY = "predict:speed"
 
@@ -179,6 +187,7 @@ def fit_input(fit: Any) -> FitInput:
     cfg = fit.get("config") if isinstance(fit.get("config"), Mapping) else {}
     so = dict(cfg.get("solve_options") or FIT_SOLVE_DEFAULTS)
     so["regularisation"] = PREDICT_REGULARISATION
+    so["ipopt"] = {**dict(so.get("ipopt") or {}), **PREDICT_IPOPT}
     unc = fit.get("uncertainty") if isinstance(fit.get("uncertainty"), Mapping) else None
     free = [f for f in (fit.get("free") or cfg.get("free") or []) if isinstance(f, str)]
     return FitInput(config, params, apex, scale, str(fit.get("subject_id") or fit.get("id") or "fit"),
@@ -258,6 +267,8 @@ class Outcome:
     reached: bool
     steps: list[dict[str, Any]]
     why: str = ""
+    soft_objective: float | None = None  # sum of squared relative changes (reached only)
+    strategy: str = ""
 
 
 def _problem(inp: FitInput, plan: Plan) -> tuple[GaitProblem, SpeedObjective]:
@@ -284,15 +295,17 @@ def solve_at(problem: GaitProblem, objective: SpeedObjective, params: Params, wa
 
 
 def continue_to(inp: FitInput, plan: Plan, params: Params, gait, v0: float, target: float,
-                reference: Mapping[tuple[str, str], float]) -> Outcome:
+                reference: Mapping[tuple[str, str], float],
+                max_step: float | None = MAX_SPEED_STEP) -> Outcome:
     """Continue ``plan``'s gait from the simulated ``gait`` (walking at ``v0``, the fitted
     parameters) to walking speed ``target`` (non-dimensional) and the soft targets'
     ``reference``, both along s in [0, 1] (speed and reference interpolated linearly from the
-    fit's): steps of at most :data:`MAX_SPEED_STEP` of the fit's walking speed (default: the
+    fit's): steps of at most ``max_step`` of the fit's walking speed (None: the
     whole way first; the first with
     the IPOPT caps :data:`CONTINUATION_JUMP_IPOPT`, the later :data:`CONTINUATION_STEP_IPOPT`),
-    a failed step halved (at most :data:`MAX_HALVINGS` failures in all), a step that succeeds
-    doubled for the next (up to the largest) until a step has failed."""
+    a failed step halved (at most :data:`MAX_HALVINGS` failures in a row, :data:`MAX_SOLVES`
+    solves in all), a step that succeeds doubled for the next (up to the largest; a jump only
+    until a step has failed)."""
     problem, obj = _problem(inp, plan)
     warm = problem.warm_point(gait, params)
     fitted = {key: float(inp.params.get(*key)) for key in plan.soft}
@@ -308,8 +321,8 @@ def continue_to(inp: FitInput, plan: Plan, params: Params, gait, v0: float, targ
         return Outcome(plan, problem, obj, None, None, False, steps,
                        f"the fitted gait did not solve on the prediction NLP: {r.status}: {r.message}")
     span = abs(target - v0) / max(v0, 1e-9)
-    ds_max = min(1.0, MAX_SPEED_STEP / span) if span > 0 and MAX_SPEED_STEP else 1.0
-    best, s, ds, fails = r, 0.0, ds_max, 0
+    ds_max = min(1.0, max_step / span) if span > 0 and max_step else 1.0
+    best, s, ds, fails, failed = r, 0.0, ds_max, 0, False
     while s < 1.0:
         nxt = min(1.0, s + ds)
         v, ref = at(nxt)
@@ -318,18 +331,21 @@ def continue_to(inp: FitInput, plan: Plan, params: Params, gait, v0: float, targ
         steps.append({"speed": v, "s": nxt, "status": str(r.status), "iterations": r.iterations})
         if r.solved and abs(_speed(r) / v - 1) <= SPEED_RTOL:
             best, s = r, nxt
-            ds = ds if fails else min(2 * ds, ds_max)
+            ds = min(2 * ds, ds_max) if (not failed or max_step) else ds
+            fails = 0
             continue
-        fails += 1
+        fails, failed = fails + 1, True
         why = f"{r.status}: {r.message}" if not r.solved else \
             f"solved at walking speed {_speed(r):.6g} instead of {v:.6g}"
         if fails > MAX_HALVINGS or len(steps) >= MAX_SOLVES:
             return Outcome(plan, problem, obj, best, _speed(best), False, steps,
                            f"the step to walking speed {v:.4g} failed "
-                           + (f"({fails} failed steps)" if fails > MAX_HALVINGS
+                           + (f"({fails} failed steps in a row)" if fails > MAX_HALVINGS
                               else f"({MAX_SOLVES} solves)") + f": {why}")
         ds = (nxt - s) / 2
-    return Outcome(plan, problem, obj, best, _speed(best), True, steps)
+    out = Outcome(plan, problem, obj, best, _speed(best), True, steps)
+    out.soft_objective = float(best.objective) / SOFT_SCALE if best.objective is not None else None
+    return out
 
 
 def predict(fit: Any, walking_speed: float, *, intervals: bool = True,
@@ -374,10 +390,18 @@ def predict(fit: Any, walking_speed: float, *, intervals: bool = True,
     v0 = float(gait.outputs()["speed"])
     tried: list[Outcome] = []
     for plan in plans(inp):
-        out = continue_to(inp, plan, inp.params, gait, v0, target, reference)
-        tried.append(out)
-        if out.reached:
+        cands = []
+        for step in (STRATEGIES if plan.soft else (None,)):
+            out = continue_to(inp, plan, inp.params, gait, v0, target, reference, max_step=step)
+            out.strategy = "jump" if step is None else f"steps of {step:g} x the fit's speed"
+            cands.append(out)
+        reached = [o for o in cands if o.reached]
+        if reached:
+            tried.append(min(reached, key=lambda o: o.soft_objective if o.soft_objective is not None
+                             else math.inf))
+            tried += [o for o in cands if o is not tried[-1]]
             break
+        tried += cands
     done = next((o for o in tried if o.reached), None)
     best = done or min((o for o in tried if o.result is not None),
                        key=lambda o: abs(o.speed - target), default=tried[-1])
@@ -403,7 +427,9 @@ def _result(inp: FitInput, out: Outcome, tried: Sequence[Outcome], V: float, v0:
               "speed_reached_mps": None if out.speed is None else out.speed * factor,
               "fit_walking_speed_mps": v0 * factor, "scale_from": inp.scale_source,
               "tried": [{"decided_by_speed": list(o.plan.free), "touchdown": o.plan.touchdown,
-                         "reached": o.reached, "why": o.why, "continuation": o.steps} for o in tried]}
+                         "strategy": o.strategy, "reached": o.reached,
+                         "squared_change": o.soft_objective, "chosen": o is out, "why": o.why,
+                         "continuation": o.steps} for o in tried]}
     if out.result is None:
         msg = (f"no gait predicted at {V:.4g} m/s: " + "; ".join(f"{o.plan.touchdown}: {o.why}"
                                                               for o in tried))
