@@ -146,6 +146,9 @@ def test_asymmetric_moving_cop_adapts_the_touchdown_angles():
     p = r["prediction"]
     assert p["decided_by_speed"] == ["apex_speed", "td_angle.MP", "td_angle.LP"]
     assert p["touchdown"].startswith("angle: least change of td_angle")
+    reached = [t for t in p["tried"] if t["reached"]]
+    chosen = [t for t in reached if t["chosen"]]
+    assert len(chosen) == 1 and chosen[0]["squared_change"] == min(t["squared_change"] for t in reached)
     for name in ("k", "mu"):
         for leg in ("MP", "LP"):
             assert r["params"][name][leg] == pytest.approx(fitd["params"][name][leg], rel=1e-12)
