@@ -65,7 +65,7 @@ MAX_HALVINGS = 6
 STRATEGIES: tuple[float | None, ...] = (None, 0.1)
 MAX_SPEED_STEP: float | None = None
 #: Continuation: most solves of one plan.
-MAX_SOLVES = 60
+MAX_SOLVES = 30
 #: NLP keep-close weight (the gait NLP's own regularisation of its free quantities): negligible,
 #: as in a fit (the soft targets decide among the gaits that reach V).
 PREDICT_REGULARISATION = 1e-6
