@@ -70,13 +70,15 @@ def rows_of(result: dict, f4, f5) -> list[dict[str, Any]]:
     return out
 
 
-def run(shared: Path, variants: list[str]) -> dict[str, Any]:
+def run(shared: Path, variants: list[str], only: list[str] | None = None) -> dict[str, Any]:
     lab = shared / "data" / "real" / "schreiber_moissenet2019_dev"
     mass = lf.masses(lab)
     trials = {t[0]: t for t in lf.schreiber_trials(lab)}
     out: dict[str, Any] = {"trials": []}
     for c4 in sorted(n for n in trials if "_C4_" in n):
         sid = c4.split("_")[0]
+        if only and sid not in only:
+            continue
         c5 = next(n for n in sorted(trials) if n.startswith(sid + "_C5_"))
         subj = {}
         for n in (c4, c5):
@@ -168,13 +170,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--shared", default=os.environ.get("SLIPFIT_SHARED") or str(HERE.parents[1] / "shared"))
     ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--json", default=None, help="write the per-trial records as JSON")
+    ap.add_argument("--participants", default="", help="comma-separated participant ids (default all)")
     a = ap.parse_args(argv)
     variants = [v for v in a.variants.split(",") if v]
     bad = [v for v in variants if v not in VARIANTS]
     if bad:
         ap.error(f"--variants {','.join(bad)}: choose from {','.join(VARIANTS)}")
     t0 = time.perf_counter()
-    result = run(Path(a.shared), variants)
+    result = run(Path(a.shared), variants, [p for p in a.participants.split(",") if p] or None)
     print(markdown(result))
     print(f"total {time.perf_counter() - t0:.0f} s")
     if a.json:
