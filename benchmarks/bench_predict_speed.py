@@ -13,6 +13,14 @@ angle``: the angle model predicted with C5's measured touchdown angle as both le
 (what an angle-speed law would have to supply), to separate the angle law's error from the
 spring model's.
 
+Measured (commit b134ae9, 1 start, 2 shared cores): 2014004 (1.20 -> 1.66 m/s) and 2014007
+(0.92 -> 1.35 m/s) reached; default median |error| 6.9 % (C4 baseline 24.9 %): stance -5 to -8 %,
+double support +-21..25 %, step length -5 / +2.5 %; oracle angle: step length -1.6 / +4.6 %;
+vbla reached 2014004 only (2014007 stopped at 1.29 m/s; an earlier jump-only build with IPOPT
+tol 1e-6 reached it).  2014001 (1.44 -> 2.19 m/s, Froude 0.53) not reached by any variant
+(closest 2.06 m/s; a single-support vertical force reaches 0 there: no walking gait of the
+fitted legs beyond).  An unreached speed costs minutes (MAX_SOLVES solves per strategy).
+
 Run: ``python benchmarks/bench_predict_speed.py [--shared DIR] [--variants default,vbla,oracle]
 [--json OUT.json]``.  Needs the shared data folder (``$SLIPFIT_SHARED`` or ``../shared``).
 """
