@@ -60,23 +60,24 @@ def test_symmetric_tan_k_theta_d():
 
 
 def test_asymmetric_omega2_k_theta_per_leg():
-    """k~ and theta_td per leg (mu given); the walking speed as an equality of the NLP (with one
-    start and the speed only a target the asymmetric problem has a local optimum 6 % off).
+    """k~ and theta_td per leg (mu given), from the spatio-temporal data and the walking speed
+    (a target, the default), one start: within the issue's 0.5 % since the fit polishes its best
+    start from its own solution with fresh IPOPT multipliers
+    (slipfit.fits.fitting.multistart.polish_best; before, the template continuation's last solve
+    stopped with IPOPT's success 1 % off, objective 2.4e-4, and this test allowed 3 %).
 
-    NOT YET the issue's 0.5 %: the package's fit returns k.MP 1.6-2.0 % off (objective 2-3e-3;
-    with the GRF terms off, 5e-4 and single support 1.5 % off, so it is not the curves), from
-    1 or 3 starts, with or without continuing the fixed mu; a finer mesh (16 intervals, 3
-    refinements) did not finish in 9 min.  Bound here: 3 %, the measured error with margin."""
+    NOT YET with the walker's GRF curves added: 1.8 % off (walking speed as an equality) or 6 %
+    (a target: the careful continuation stalls) from 1 or 4 starts; left open in issue 12."""
     mp = Leg(k=24.0, td_angle=0.33, cop="omega2", mu=0.15)
     lp = Leg(k=25.5, td_angle=0.35, cop="omega2", mu=0.20)
     subj, tr = subject({"MP": mp, "LP": lp}, "MP", vx=0.30, guess=(0.0, 0.96, 24.0),
-                       free_param=("MP", "k"))  # k.MP solved for a periodic gait at apex 0.30
+                       free_param=("MP", "k"), grf=False)  # k.MP solved: periodic at apex 0.30
     subj.update(model={"cop": "omega2", "symmetric": False},
                 params={"k": {"MP": 22.0, "LP": 28.0}, "td_angle": {"MP": 0.31, "LP": 0.38},
                         "mu": {"MP": 0.15, "LP": 0.20}})
     truth = {"k.MP": mp.k, "k.LP": 25.5, "td_angle.MP": 0.33, "td_angle.LP": 0.35}
-    res = fit(subj, free=list(truth), starts=1, identifiability=False, walking_speed="equality")
-    _check(res, truth, subj["speed_mps"], tr["apex_speed"] * math.sqrt(9.81), tol=0.03)
+    res = fit(subj, free=list(truth), starts=1, identifiability=False)
+    _check(res, truth, subj["speed_mps"], tr["apex_speed"] * math.sqrt(9.81))
     assert abs(truth["k.MP"] - truth["k.LP"]) > 1.0  # the legs differ, and the fit tells them apart
     assert abs(_value(res, "k.MP") - _value(res, "k.LP")) > 1.0
     # the periodicity fixes the apex speed of an asymmetric moving-COP gait

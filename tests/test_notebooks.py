@@ -126,3 +126,37 @@ def test_stroke_cohort_notebook(tmp_path, monkeypatch):
         assert r["interval excludes 1"] == (r["MP/LP lower"] > 1 or r["MP/LP upper"] < 1), r
     assert res["k_ratio_intervals"]["n_excluding_1"] == sum(r["interval excludes 1"] for r in with_iv)
     print(f"stroke_cohort.ipynb (FAST): {wall:.0f} s")
+
+
+@pytest.mark.slow
+def test_speed_prediction_notebook(tmp_path, monkeypatch, shared_dir):
+    """notebooks/speed_prediction.ipynb (FAST: one Schreiber participant): the comfortable trial
+    fitted, the fast one predicted at its measured walking speed; the predicted gait, re-simulated
+    from its apex alone, is periodic and walks that speed; every interval holds its prediction;
+    the errors and the baseline's are recomputed here from the table's own values."""
+    monkeypatch.setenv("SLIPFIT_SHARED", str(shared_dir))
+    nb, wall = run_notebook("speed_prediction.ipynb", tmp_path, monkeypatch)
+    res = json.loads((tmp_path / "out" / "speed_results.json").read_text())
+    assert res["fast"] is True and len(res["participants"]) == 1
+    for fig in res["figures"]:
+        _nonempty_png(fig)
+    sid = res["participants"][0]
+    v5 = res["speeds"][sid]["c5"]
+    assert res["speeds"][sid]["c4"] < v5
+    p = res["predictions"][sid]
+    if p["status"] == "solved":
+        assert p["speed_mps"] == pytest.approx(v5, rel=1e-4)
+        r = res["resimulation"][sid]
+        assert r["ok"] and r["periodicity_residual"] < PERIODIC_TOL
+        assert r["speed_mps"] == pytest.approx(v5, rel=1e-4)
+        assert p["has_intervals"]
+    rows = res["rows"]
+    assert rows
+    for row in rows:
+        if row["predicted"] is not None:
+            assert row["error %"] == pytest.approx(100 * (row["predicted"] / row["measured C5"] - 1))
+            lo, hi = row["interval"]
+            assert lo <= row["predicted"] <= hi, row
+        if row["baseline (C4)"] is not None:
+            assert row["baseline error %"] == pytest.approx(100 * (row["baseline (C4)"] / row["measured C5"] - 1))
+    print(f"speed_prediction.ipynb (FAST): {wall:.0f} s")

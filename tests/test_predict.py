@@ -72,7 +72,17 @@ def test_vbla_predicts_the_walkers_gait_at_another_speed(vbla_fit, second_gait):
     assert {"k", "rho"} <= set(p["kept"])
     for name in ("k", "rho"):                        # the fitted parameters, kept
         assert r["params"][name] == pytest.approx(vbla_fit.params.get(name, "R"), rel=1e-12)
-    assert r["intervals_si"] is None and "no uncertainty" in r["intervals"]["reason"]
+    # the fit's own intervals (its uncertainty record) propagated: each holds the prediction
+    iv = r["intervals_si"]
+    for name in SUPPORT:
+        for leg in ("R", "L"):
+            lo, hi = iv[name][leg]
+            assert lo <= r["outputs_si"][name][leg] <= hi, (name, leg, lo, hi)
+    # a fit without an uncertainty record: no intervals, and the result says why
+    d = vbla_fit.to_dict()
+    d["uncertainty"] = None
+    r2 = predict(json.loads(json.dumps(jsonable(d))), walking_speed=V)
+    assert r2["intervals_si"] is None and "no uncertainty" in r2["intervals"]["reason"]
 
 
 def test_at_the_fits_own_speed_the_fitted_gait(vbla_fit_dict):

@@ -286,6 +286,7 @@ class FitResult:
         err = self.errors()
         out.update({
             "subject_id": self.subject.id,
+            "subject": self.subject.to_dict(),  # the data fitted (a FIT is self-contained)
             "errors_pct": err,
             "r2": {leg: {k: v for k, v in row.items() if not k.endswith("_detail")}
                    for leg, row in self.r2().items()},

@@ -247,6 +247,7 @@ def gauss_newton(d: Mapping[str, Any], objective, subject, dof: Mapping[str, Any
             outputs.setdefault(name, {})[leg] = rec
     return {"method": "gauss-newton sandwich", "available": True, "level": opts.level,
             "quantile": q, "degrees_of_freedom": nu, "noise": source,
+            "relative_sd": {(f"{n}.{l}" if l else n): float(ci) for (n, l, _), ci in zip(names, c)},
             "labels": kl, "covariance": C.tolist(), "rank": rank, "n_params": len(kl),
             "held_at_bounds": [lab for lab in labels if lab in set(at_bound)],
             "n_curve_clusters": n_curve_clusters, "params": params, "outputs": outputs,
