@@ -83,13 +83,13 @@ from slipfit.models.status import Status, closest_to_solved
 from ..subjects.subject import Subject
 
 from .dof import degrees_of_freedom, fixed_by_periodicity
-from .identifiability import identifiability_of
+from .identifiability import identifiability_of, ift_jacobian
 from .multistart import LOG_UNIFORM, FreeVar, distinct_optima, run_multistart
 from .objective import FitObjective, walking_speed_of
 from .options import STABILITY_SELECT_RATIO, FitConfig, resolve_config
 from .plausibility import PlausibilityTerms
 from .result import FitResult, gait_stability
-from .uncertainty import fit_uncertainty
+from .uncertainty import fit_uncertainty, output_keys
 
 
 def _free_vars(cfg: FitConfig, config: ModelConfig, params: Params) -> list[FreeVar]:
@@ -195,20 +195,31 @@ def fit(subject: Mapping[str, Any] | Subject, **options: Any) -> FitResult:
         if not res.plausibility["inside"]:
             notes.append("the re-simulated gait is outside the plausibility bounds: "
                          + ", ".join(res.plausibility["violated"]))
-    if cfg.identifiability:
+    eliminated = fixed_by_periodicity(config, cfg.free)
+    ift = None  # one implicit-function solve serves the identifiability and the intervals
+    if cfg.identifiability or cfg.uncertainty.method != "off":
+        try:
+            ift = ift_jacobian(best.result, objective, free, eliminated,
+                               outputs=output_keys(list(config.legs)))
+        except Exception as exc:  # pragma: no cover - diagnostics must not sink a fit
+            why = f"implicit-function Jacobian failed: {exc}"
+            res.identifiability = {"warning": why, "params": {}} if cfg.identifiability else None
+            if cfg.uncertainty.method != "off":
+                res.uncertainty = {"available": False, "reason": why}
+    if cfg.identifiability and ift is not None:
         try:
             res.identifiability = identifiability_of(best.result, objective, free,
-                                                     eliminate=fixed_by_periodicity(config, cfg.free))
+                                                     eliminate=eliminated, d=ift)
             if res.identifiability.get("warning"):
                 notes.append(res.identifiability["warning"])
         except Exception as exc:  # pragma: no cover - diagnostics must not sink a fit
             res.identifiability = {"warning": f"identifiability failed: {exc}", "params": {}}
-    if cfg.uncertainty.method != "off":
+    if cfg.uncertainty.method != "off" and ift is not None:
         try:
             res.uncertainty = fit_uncertainty(
-                best.result, objective, free, subj, dof, cfg.uncertainty,
-                eliminate=fixed_by_periodicity(config, cfg.free),
-                at_bound=[b["param"] for b in res.at_bounds()], objective_value=best.objective)
+                best.result, objective, free, subj, dof, cfg.uncertainty, eliminate=eliminated,
+                at_bound=[b["param"] for b in res.at_bounds()], objective_value=best.objective,
+                d=ift)
             if not res.uncertainty.get("available"):
                 notes.append("intervals: " + res.uncertainty["reason"])
             elif cfg.uncertainty.method == "profile":

@@ -280,14 +280,15 @@ def ift_jacobian(result, objective: FitObjective, free: list[FreeVar],
 
 
 def identifiability_of(result, objective: FitObjective, free: list[FreeVar],
-                       eliminate: Sequence[str] = ()) -> dict[str, Any]:
+                       eliminate: Sequence[str] = (), d: dict[str, Any] | None = None) -> dict[str, Any]:
     """Identifiability of the free quantities from the fit's data (targets and curves).
 
     Rows: relative spatio-temporal sensitivities d(y/y)/d(p/p), and the curve residuals'
     sensitivities to p/p (already scaled by the data's standard deviation and the weights).
     ``eliminate``: free quantities fixed by the constraints (see :func:`ift_jacobian`), reported
-    as ``eliminated``, not as columns."""
-    d = ift_jacobian(result, objective, free, eliminate)
+    as ``eliminated``, not as columns.  ``d``: an :func:`ift_jacobian` record of the same
+    solution already computed (the fit shares one with its intervals)."""
+    d = d if d is not None else ift_jacobian(result, objective, free, eliminate)
     free = [f for f in free if f.label not in set(eliminate)]
     keys = list(objective.target_keys)
     names = [f"{n}.{l}" if l else n for n, l in keys]

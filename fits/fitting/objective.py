@@ -85,23 +85,33 @@ DEFAULT_WEIGHTS: dict[str, float] = {"spatiotemporal": 1.0, "grf": 0.5, "stance_
 SPREAD_FACTOR_BOUNDS = (0.1, 10.0)
 
 
+def relative_spread(subject: Subject, name: str, leg: str | None) -> float | None:
+    """SD / |value| of target ``name`` (``leg``) from the subject's ``spread``; a step
+    frequency's is its cadence's or step time's (to first order); the walking speed's is
+    ``spread.speed`` over ``speed_mps``.  None without a positive SD and a non-zero value."""
+    spread, targets = subject.spread or {}, subject.targets or {}
+    for src in ((name, "cadence", "step_time") if name == "step_frequency" else (name,)):
+        sd, val = spread.get(src), targets.get(src)
+        if src == "speed" and val is None:
+            val = subject.speed_mps
+        if isinstance(sd, dict):
+            sd, val = sd.get(leg), (val or {}).get(leg) if isinstance(val, dict) else None
+        if sd is not None and val and sd > 0:
+            return float(sd) / abs(float(val))
+    return None
+
+
 def spread_factors(subject: Subject, keys) -> dict[tuple[str, str | None], float]:
     """Weight factors from the subject's ``spread`` (SD of each target, SI): a target is weighed
     by (cv_ref / cv)^2, cv = SD / |target| its relative spread and cv_ref the median cv of the
     ``keys`` (name, leg) that have one, bounded to :data:`SPREAD_FACTOR_BOUNDS`.  The objective's
     (model - data)/data terms then count like (model - data)/SD: a target that varies little
     across strides or trials weighs more.  Targets without a spread (or SD 0) keep factor 1."""
-    spread = subject.spread or {}
     cv = {}
     for name, leg in keys:
-        # a step frequency's relative spread is its step time's (or cadence's), to first order
-        for src in ((name, "cadence", "step_time") if name == "step_frequency" else (name,)):
-            sd, val = spread.get(src), subject.targets.get(src)
-            if isinstance(sd, dict):
-                sd, val = sd.get(leg), (val or {}).get(leg)
-            if sd is not None and val is not None and sd > 0 and val != 0:
-                cv[(name, leg)] = sd / abs(val)
-                break
+        c = relative_spread(subject, name, leg)
+        if c is not None:
+            cv[(name, leg)] = c
     if not cv:
         return {}
     ref = float(np.median(list(cv.values())))

@@ -40,6 +40,8 @@ import numpy as np
 from slipfit.models.outputs import Keying, nlp_outputs
 from slipfit.models.params import PARAM_SPECS
 
+from .objective import relative_spread
+
 #: Interval methods of a fit (``uncertainty.method``): the Gauss-Newton sandwich, the sandwich
 #: and profile intervals of re-solved fits (:mod:`.profile`, one refit per end and iteration),
 #: or none.
@@ -96,7 +98,7 @@ class UncertaintyOptions:
         return asdict(self)
 
 
-def output_keys(legs: Sequence[str], symmetric: bool) -> list[tuple[str, str | None]]:
+def output_keys(legs: Sequence[str]) -> list[tuple[str, str | None]]:
     """Every NLP output as (name, leg) keys (per gait: leg None)."""
     keys: list[tuple[str, str | None]] = []
     for spec in nlp_outputs():
@@ -108,18 +110,9 @@ def output_keys(legs: Sequence[str], symmetric: bool) -> list[tuple[str, str | N
 
 
 def _relative_sd(subject, name: str, leg: str | None) -> float | None:
-    """The subject's relative spread SD / |value| of target ``name`` (step_frequency: of its
-    cadence or step time), None when it gives none."""
-    spread, targets = subject.spread or {}, subject.targets or {}
-    for src in ((name, "cadence", "step_time") if name == "step_frequency" else (name,)):
-        sd, val = spread.get(src), targets.get(src)
-        if src == "speed" and val is None:
-            val = subject.speed_mps
-        if isinstance(sd, dict):
-            sd, val = sd.get(leg), (val or {}).get(leg) if isinstance(val, dict) else None
-        if sd is not None and val and sd > 0:
-            return float(sd) / abs(float(val))
-    return None
+    """The subject's relative spread SD / |value| of target ``name`` (the objective's lookup,
+    :func:`slipfit.fits.fitting.objective.relative_spread`), None when it gives none."""
+    return relative_spread(subject, name, leg)
 
 
 def _quantile(level: float, nu: float | None) -> float:
@@ -327,16 +320,18 @@ def to_si(record: Mapping[str, Any], scale, legs: Sequence[str]) -> dict[str, An
 
 def fit_uncertainty(result, objective, free, subject, dof, opts: UncertaintyOptions,
                     eliminate: Sequence[str] = (), at_bound: Sequence[str] = (),
-                    objective_value: float | None = None) -> dict[str, Any]:
+                    objective_value: float | None = None,
+                    d: dict[str, Any] | None = None) -> dict[str, Any]:
     """Intervals of a solved fit: the :func:`gauss_newton` record plus ``ratios`` and ``si``.
 
     ``result``: the best start's GaitResult; ``free``: the fit's FreeVars; ``eliminate``: the
-    free quantities the periodicity fixes (outputs here, not parameters)."""
+    free quantities the periodicity fixes (outputs here, not parameters); ``d``: its
+    :func:`ift_jacobian` record with every output (:func:`output_keys`), if already computed."""
     from .identifiability import ift_jacobian
 
-    config = result.case.config
-    legs = list(config.legs)
-    d = ift_jacobian(result, objective, free, eliminate, outputs=output_keys(legs, config.symmetric))
+    legs = list(result.case.config.legs)
+    if d is None:
+        d = ift_jacobian(result, objective, free, eliminate, outputs=output_keys(legs))
     rec = gauss_newton(d, objective, subject, dof, opts, at_bound, objective_value)
     if rec.get("available"):
         rec["ratios"] = ratios(rec, legs)
