@@ -8,6 +8,7 @@ median ratio, and the median re-solve time of a built problem.  Run:
 """
 from __future__ import annotations
 
+import math
 import statistics
 import time
 
@@ -17,7 +18,7 @@ from scipy.optimize import least_squares
 from slipfit.models.case import ApexState
 from slipfit.models.simulate import apex_energy_vx, simulate
 from slipfit.ocp import cases
-from slipfit.ocp.solve import GaitProblem
+from slipfit.ocp.solve import GaitProblem, solve
 from slipfit.ocp.simguess import find_walking_start
 
 CASES = ["geyer_2006", "tan_4", "tan_3", "tan_2.1", "omega2", "vbla", "asymmetric_fixed"]
@@ -50,41 +51,55 @@ def shooting(problem: GaitProblem, start: ApexState) -> tuple[ApexState, float]:
     return a, float(np.max(np.abs(sol.fun)))
 
 
+def _median_time(fn, n: int = 5) -> tuple[float, object]:
+    out, ts = None, []
+    for _ in range(n):
+        t = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts), out
+
+
 def main() -> None:
-    ratios, ratios_ipopt, resolves = [], [], []
-    print("NLP s: whole solve incl. initial-guess sampling and re-simulation check; IPOPT s: the NLP alone")
-    print(f"{'case':18s} {'NLP s':>8s} {'IPOPT s':>8s} {'shoot s':>8s} {'ratio':>7s} {'ratio*':>7s} {'|dy|':>9s} {'resolve ms':>10s}")
+    """Per case: ``slipfit.solve(case)`` as a user calls it (process warm: the NLP is built,
+    the initial guess from the atlas, verification included), the same from the apex-height
+    scan (the path before the atlas), the IPOPT part, the scipy shooting baseline, and the
+    re-solve of a built problem from a warm start."""
+    ratios, ratios_scan, resolves, user = [], [], [], []
+    print("solve: slipfit.solve(case) (atlas start, NLP built, verified); scan: the same started "
+          "from the apex-height scan; shoot: scipy least_squares on the apex map")
+    print(f"{'case':18s} {'solve ms':>9s} {'scan ms':>8s} {'IPOPT ms':>9s} {'shoot s':>8s} "
+          f"{'x shoot':>8s} {'x scan':>7s} {'|dy|':>9s} {'warm ms':>8s} guess")
     for name in CASES:
-        case = cases.ALL_CASES[name]()
-        prob = GaitProblem(case)
+        raw = cases.ALL_CASES[name]()
+        prob = GaitProblem(raw)
         leg = prob.case.config.legs[0]
         kw = {prob.case.gait_quantity: prob.case.gait_value}
         gait, _ = find_walking_start(prob.case.config, prob.case.params, 1 if prob.case.config.symmetric else 2,
                                      leg=leg, apex_speed=kw.get("apex_speed"), energy=kw.get("energy"))
         start = gait.apexes[0]
-        if prob.case.config.cop != "fixed" and not prob.case.config.symmetric:
-            continue  # the 2-unknown shooting baseline cannot free the extra quantity
-        prob.solve(guess_gait=gait)  # build + first solve (CasADi/IPOPT set-up excluded below)
-        t = time.perf_counter()
-        res = prob.solve(guess_gait=gait)
-        t_nlp = time.perf_counter() - t
-        t = time.perf_counter()
-        a, _ = shooting(prob, start)
-        t_sh = time.perf_counter() - t
-        rs = []
-        for _ in range(7):
+        prob.solve()  # build + first solve (CasADi/IPOPT set-up excluded below)
+        t_user, out = _median_time(lambda: solve(raw))
+        assert out["status"] == "solved", (name, out["message"])
+        t_nlp, res = _median_time(prob.solve)
+        t_scan, res_scan = _median_time(lambda: prob.solve_once(use_atlas=False), 3)
+        skip = prob.case.config.cop != "fixed" and not prob.case.config.symmetric
+        t_sh, a = math.nan, None
+        if not skip:  # the 2-unknown shooting baseline cannot free the extra quantity
             t = time.perf_counter()
-            prob.solve(warm=res)
-            rs.append(time.perf_counter() - t)
-        r = t_sh / t_nlp
-        ri = t_sh / res.ipopt_wall_s
-        ratios.append(r)
-        ratios_ipopt.append(ri)
-        resolves.append(statistics.median(rs))
-        print(f"{name:18s} {t_nlp:8.3f} {res.ipopt_wall_s:8.3f} {t_sh:8.3f} {r:7.1f} {ri:7.1f} "
-              f"{abs(a.y - res.apex.y):9.1e} {1e3 * statistics.median(rs):10.1f}")
-    print(f"median speed-up over shooting, whole verified solve: {statistics.median(ratios):.1f}x; "
-          f"IPOPT alone: {statistics.median(ratios_ipopt):.1f}x")
+            a, _ = shooting(prob, start)
+            t_sh = time.perf_counter() - t
+        t_warm, _ = _median_time(lambda: prob.solve(warm=res), 7)
+        user.append(t_user)
+        ratios_scan.append(t_scan / t_user)
+        resolves.append(t_warm)
+        if not skip:
+            ratios.append(t_sh / t_user)
+        dy = abs(a.y - res.apex.y) if a is not None else math.nan
+        print(f"{name:18s} {1e3 * t_user:9.1f} {1e3 * t_scan:8.1f} {1e3 * res.ipopt_wall_s:9.1f} {t_sh:8.3f} "
+              f"{t_sh / t_user:8.1f} {t_scan / t_user:7.1f} {dy:9.1e} {1e3 * t_warm:8.1f} {res.guess}")
+    print(f"median slipfit.solve(case): {1e3 * statistics.median(user):.1f} ms; speed-up over shooting "
+          f"{statistics.median(ratios):.1f}x; over the scan-started solve {statistics.median(ratios_scan):.1f}x")
     print(f"median re-solve of a built problem (warm, incl. verification): {1e3 * statistics.median(resolves):.1f} ms")
 
 

@@ -269,6 +269,13 @@ class Phase:
         xd = self._sol.sol(float(t))
         return self._ev.aux(xd) | {"xd": xd}
 
+    def at_many(self, ts: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`at` at many times: ``{name: array (rows, len(ts))}`` (one call for ``rk``)."""
+        if self._dense is not None and hasattr(self._dense, "many"):
+            return self._dense.many(ts)
+        cols = [self.at(t) for t in np.asarray(ts, dtype=float)]
+        return {n: np.column_stack([np.atleast_1d(c[n]) for c in cols]) for n in cols[0]}
+
     def truncate(self, t_end: float) -> None:
         """Drop samples after ``t_end`` (the final apex) and end exactly there."""
         keep = self.t < t_end - 1e-14
@@ -501,6 +508,14 @@ class _RKDense:
         d = self.integ.unpack(self.integ.dense(self.X[:, k], self.Z[:, k], t - T[k]))
         return {n: d[n].copy() for n in ("length", "cop", "cop_speed", "grf", "energy", "alg",
                                          "za", "xd")}
+
+    def many(self, ts: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`__call__` at every time of ``ts`` in ONE CasADi call: ``{name: (rows, n)}``."""
+        T = self.T
+        ts = np.asarray(ts, dtype=float)
+        k = np.clip(np.searchsorted(T, ts, "right") - 1, 0, T.size - 1)
+        out = self.integ.dense_many(self.X[:, k], self.Z[:, k], ts - T[k])
+        return {n: out[s] for n, s in self.integ.lay.items()}
 
 
 def _event(fun, terminal: bool, direction: float):

@@ -17,6 +17,17 @@ class PhaseGuess:
     T: float
     state: Callable[[float], np.ndarray]
     alg: Callable[[float], np.ndarray]
+    #: optional vectorised forms: times (m,) -> (m, n) (one dense call instead of m)
+    states: Callable[[np.ndarray], np.ndarray] | None = None
+    algs: Callable[[np.ndarray], np.ndarray] | None = None
+
+    def sample(self, ts: np.ndarray, algebraic: bool = False) -> np.ndarray:
+        """States (or algebraic COPs) at the times ``ts``, concatenated time by time."""
+        many = self.algs if algebraic else self.states
+        if many is not None:
+            return np.asarray(many(ts)).ravel()
+        one = self.alg if algebraic else self.state
+        return np.concatenate([one(t) for t in ts])
 
 
 @dataclass
@@ -43,13 +54,13 @@ def initial_point(nlp, guess: GaitGuess, params: Params) -> np.ndarray:
         pb = lay.phase(i)
         N, K = pb.N, colloc.degree
         h = ph.T / N
-        x0[pb.X] = np.concatenate([ph.state(ph.t0 + h * (k + 1)) for k in range(N)])
-        x0[pb.Xc] = np.concatenate([ph.state(ph.t0 + h * (k + colloc.tau[j]))
-                                    for k in range(N) for j in range(1, K + 1)])
+        t_nodes = ph.t0 + h * np.arange(1, N + 1)
+        t_colloc = np.array([ph.t0 + h * (k + colloc.tau[j]) for k in range(N) for j in range(1, K + 1)])
+        x0[pb.X] = ph.sample(t_nodes)
+        x0[pb.Xc] = ph.sample(t_colloc)
         if pb.na:
-            x0[pb.Z] = np.concatenate([ph.alg(ph.t0 + h * (k + 1)) for k in range(N)])
-            x0[pb.Zc] = np.concatenate(
-                [ph.alg(ph.t0 + h * (k + colloc.tau[j])) for k in range(N) for j in range(1, K + 1)])
+            x0[pb.Z] = ph.sample(t_nodes, algebraic=True)
+            x0[pb.Zc] = ph.sample(t_colloc, algebraic=True)
     if lay.first_cop is not None:
         x0[lay.first_cop] = guess.phases[0].alg(guess.phases[0].t0)
     x0[lay.apex_y] = guess.apex_y

@@ -20,6 +20,34 @@ def _window_phase(gait: Gait, t: float):
     return gait.phases[-1] if t > gait.phases[-1].t[-1] else gait.phases[0]
 
 
+def _rows(law, sp, a: dict, legs, differential: bool) -> np.ndarray:
+    """Guess rows (n, m) from ``Phase.at_many`` samples: the NLP states, or the algebraic COPs."""
+    if not differential:
+        return np.vstack([a["cop"][sp.legs.index(leg)] for leg in legs])
+    rows = [a["xd"][:4]]
+    for leg in legs if law.is_differential else ():
+        j = sp.legs.index(leg)
+        known = {"cop_progress": a["cop"][j] - sp.p_td[leg], "cop_speed": a["cop_speed"][j]}
+        rows += [known[n][None, :] for n in law.states]
+    return np.vstack(rows)
+
+
+def _sample(gait: Gait, ts: np.ndarray, rows) -> np.ndarray:
+    """``rows(phase, samples)`` at the times ``ts``, grouped by the simulated phase holding each
+    time (one dense call per phase); returns (len(ts), n)."""
+    ts = np.atleast_1d(np.asarray(ts, dtype=float))
+    which = [gait.phases.index(_window_phase(gait, float(t))) for t in ts]
+    out = None
+    for p in sorted(set(which)):
+        idx = np.flatnonzero(np.array(which) == p)
+        sp = gait.phases[p]
+        block = rows(sp, sp.at_many(ts[idx]))
+        if out is None:
+            out = np.zeros((ts.size, block.shape[0]))
+        out[idx] = block.T
+    return out
+
+
 def guess_from_gait(gait: Gait, plan: PhasePlan) -> GaitGuess:
     """Sample a simulated gait on the NLP's phase plan (the gait must cover the horizon): the
     states of the gait's COP law (its record says which) and the algebraic COPs."""
@@ -61,7 +89,15 @@ def guess_from_gait(gait: Gait, plan: PhasePlan) -> GaitGuess:
             a = sp.at(t)
             return np.array([a["cop"][sp.legs.index(leg)] for leg in legs])
 
-        phases.append(PhaseGuess(t0, t1 - t0, state, alg))
+        def states(ts, legs=legs, t0=t0, t1=t1):
+            return _sample(gait, np.clip(ts, t0, t1), lambda sp, a: _rows(law, sp, a, legs, True))
+
+        def algs(ts, legs=legs, t0=t0, t1=t1):
+            if not law.is_algebraic:
+                return np.zeros((np.size(ts), 0))
+            return _sample(gait, np.clip(ts, t0, t1), lambda sp, a: _rows(law, sp, a, legs, False))
+
+        phases.append(PhaseGuess(t0, t1 - t0, state, alg, states, algs))
     a0 = gait.apexes[0]
     return GaitGuess(phases, p_td, theta_td, a0.y, a0.vx, tuple(getattr(a0, n) for n in law.states))
 
@@ -90,6 +126,10 @@ def start_apex(config: ModelConfig, params: Params, leg: str, y: float, *, dx: f
     return ApexState(leg, dx, y, vx, states["cop_progress"], states["cop_speed"], th)
 
 
+#: The report of :func:`find_walking_start` when the given apex walks.
+GIVEN_APEX = "initial guess: simulation from the given apex"
+
+
 def find_walking_start(config: ModelConfig, params: Params, steps: int, *, leg: str,
                        apex_speed: float | None, energy: float | None,
                        apex: ApexState | None = None, n_scan: int = 24) -> tuple[Gait | None, str]:
@@ -99,7 +139,7 @@ def find_walking_start(config: ModelConfig, params: Params, steps: int, *, leg: 
     if apex is not None:
         g = simulate(config, params, apex, steps)
         if g.ok:
-            return g, "initial guess: simulation from the given apex"
+            return g, GIVEN_APEX
         tried.append(f"given apex: {g.status}")
     td = config.touchdown_law
     th = td.guess_angle(params.leg(leg)) if apex is None or apex.theta_td is None else apex.theta_td

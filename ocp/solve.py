@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
@@ -20,10 +21,11 @@ from slipfit.models.schema import validate
 from slipfit.models.simulate import Gait, event_mismatch, simulate
 from slipfit.models.status import Status
 
+from . import atlas
 from .guess import initial_point
 from .homotopy import homotopy_solve
 from .phases import phase_plan
-from .simguess import find_walking_start, guess_from_gait
+from .simguess import GIVEN_APEX, find_walking_start, guess_from_gait
 from .transcription import GaitNLP, ObjectiveHook
 
 #: Shooting intervals per phase a mesh may have (``n_intervals``, ``min_intervals``,
@@ -35,6 +37,10 @@ MESH_LIMITS = (1, 200)
 #: How far outside the verification tolerances a converged solve may be and still count as
 #: :meth:`GaitProblem.converged` (the mesh's discretisation error, not a different gait).
 NEAR_TOLERANCE = 100.0
+
+#: Where a solve's initial guess came from (``GaitResult.guess``): a warm start, a gait the
+#: caller gave, the CASE's apex, the nearest atlas gait, the apex-height scan.
+GUESS_SOURCES = ("warm", "given", "apex", "atlas", "scan")
 
 SOLVED_IPOPT = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Feasible_Point_Found")  # all still verified
 INFEASIBLE_IPOPT = ("Infeasible_Problem_Detected", "Restoration_Failed",
@@ -161,6 +167,7 @@ class GaitResult:
     objective: float | None = None
     notes: list[str] = field(default_factory=list)
     ipopt_wall_s: float = 0.0
+    guess: str = ""
 
     @property
     def solved(self) -> bool:
@@ -178,6 +185,7 @@ class GaitResult:
             "periodicity_residual": self.periodicity_residual,
             "solver": {"iterations": self.iterations, "wall_s": self.wall_s,
                        "ipopt_wall_s": self.ipopt_wall_s, "objective": self.objective,
+                       "initial_guess": self.guess,
                        "mesh": list(self.mesh)},
             "model": self.case.config.to_dict(),
             "free": list(self.case.free),
@@ -240,14 +248,38 @@ class GaitProblem:
                               f"{c.gait_quantity} was freed (kept closest to {c.gait_value:g})")
 
     # ------------------------------------------------------------------
-    def _walking_start(self, params: Params) -> tuple[Gait | None, str]:
-        """A forward simulation that walks over the NLP horizon (or None, with the reason)."""
+    def _walking_start(self, params: Params, gait_value: float | None = None, *,
+                       use_atlas: bool = True) -> tuple[Gait | None, str, str]:
+        """A forward simulation that walks over the NLP horizon (or None), the report, and
+        where it came from (:data:`GUESS_SOURCES`).
+
+        A given apex is simulated first; else the nearest gaits of the atlas
+        (:mod:`slipfit.ocp.atlas`) with these parameters; the apex-height scan is the fallback."""
         c = self.case
+        gv = c.gait_value if gait_value is None else gait_value
         leg = c.apex.leg if c.apex is not None else c.config.legs[0]
-        kw = {c.gait_quantity: c.gait_value}
-        return find_walking_start(c.config, params, 1 if c.config.symmetric else 2, leg=leg,
-                                  apex_speed=kw.get("apex_speed"), energy=kw.get("energy"),
-                                  apex=c.apex)
+        steps = 1 if c.config.symmetric else 2
+        tried = ""
+        if c.apex is None and use_atlas:
+            near = atlas.nearest(c.config, params, leg, c.gait_quantity, gv)
+            for gait, dist in near:
+                a = atlas.start_apex(gait, c.config, leg, c.gait_quantity, gv, params)
+                if a is None:
+                    continue
+                try:
+                    g = simulate(c.config, params, a, steps)
+                except ValueError:
+                    continue
+                if g.ok:
+                    return g, (f"initial guess: simulation from the apex of the nearest walking atlas "
+                               f"gait (distance {dist:.2f}, {Path(gait.source).name})"), "atlas"
+            tried = (f" (the {len(near)} nearest atlas gaits did not walk with these parameters)"
+                     if near else f" (the atlas has no gait of {atlas.structure_name(c.config)})")
+        kw = {c.gait_quantity: gv}
+        g, report = find_walking_start(c.config, params, steps, leg=leg,
+                                       apex_speed=kw.get("apex_speed"), energy=kw.get("energy"),
+                                       apex=c.apex)
+        return g, report + tried, "apex" if report == GIVEN_APEX else "scan"
 
     def converged(self, result: GaitResult) -> bool:
         """``result`` is solved, or IPOPT converged and its re-simulation walks the same gait,
@@ -303,6 +335,15 @@ class GaitProblem:
         res = self.solve_once(params, gait_value, warm=warm, hook_values=hook_values,
                           guess_gait=guess_gait, warm_duals=warm_duals, ipopt=ipopt,
                           refinements=refinements)
+        if not res.solved and res.guess == "atlas":
+            # the atlas start did not lead to a verified gait: the apex-height scan's start
+            scan = self.solve_once(params, gait_value, hook_values=hook_values, ipopt=ipopt,
+                                   refinements=refinements, use_atlas=False)
+            scan.notes.append(f"from the atlas start: {res.status} ({res.message}); "
+                              f"solved from the apex-height scan's start instead"
+                              if scan.solved else f"from the atlas start: {res.status} ({res.message})")
+            scan.wall_s += res.wall_s
+            res = scan
         if res.solved or warm is not None or not homotopy:
             return res
         alt = homotopy_solve(self, params or self.case.params,
@@ -316,8 +357,11 @@ class GaitProblem:
     def solve_once(self, params: Params | None = None, gait_value: float | None = None, *,
                    warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
                    guess_gait: Gait | None = None, warm_duals: bool = True,
-                   ipopt: Mapping[str, Any] | None = None, refinements: int | None = None) -> GaitResult:
-        """:meth:`solve` without the homotopy fallback (mesh refinement included)."""
+                   ipopt: Mapping[str, Any] | None = None, refinements: int | None = None,
+                   use_atlas: bool = True) -> GaitResult:
+        """:meth:`solve` without the homotopy fallback (mesh refinement included).
+
+        ``use_atlas``: start a cold solve from the nearest atlas gait (False: apex-height scan)."""
         c = self.case
         params = params or c.params
         gv = c.gait_value if gait_value is None else gait_value
@@ -332,14 +376,15 @@ class GaitProblem:
             if not warm_duals:
                 lam_x0 = lam_g0 = None
             gait0 = warm.gait
+            source = "warm"
         else:
-            gait0 = guess_gait
+            gait0, source = guess_gait, "given"
             if gait0 is None:
-                gait0, report = self._walking_start(params)
+                gait0, report, source = self._walking_start(params, gv, use_atlas=use_atlas)
                 notes.append(report)
                 if gait0 is None:
                     return GaitResult(Status.INFEASIBLE, f"no initial guess: {report}", c, params,
-                                      wall_s=time.perf_counter() - t_start, notes=notes)
+                                      wall_s=time.perf_counter() - t_start, notes=notes, guess=source)
             guess = guess_from_gait(gait0, self.plan)
             mesh = mesh_for(params, [p.T for p in guess.phases], opts)
             nlp = build_nlp(c, self.free, self.gait_free, mesh, opts, self.hook, self.hook_key)
@@ -370,7 +415,7 @@ class GaitProblem:
             common = dict(case=c, params=sparams, iterations=iterations, mesh=list(mesh), nlp=nlp, x=x,
                           lam_x=np.array(sol["lam_x"]).ravel(), lam_g=np.array(sol["lam_g"]).ravel(),
                           objective=float(sol["f"]), nlp_values={k: values[k] for k in ("outputs", "events")},
-                          notes=notes, ipopt_wall_s=ipopt_wall)
+                          notes=notes, ipopt_wall_s=ipopt_wall, guess=source)
             if status_ipopt not in SOLVED_IPOPT:
                 viol = nlp.violations(g)
                 where = "; ".join(f"{n} (by {v:.2e})" for n, v in viol[:4]) or "no constraint group violated"

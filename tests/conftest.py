@@ -21,6 +21,9 @@ def _register_helper(name: str) -> None:
     spec.loader.exec_module(mod)
 
 
+# The tests see the package's own gait atlas only, never a user's atlas folder (ocp/atlas.py).
+os.environ["SLIPFIT_ATLAS_DIR"] = "off"
+
 for _helper in ("_slip_synth", "_fit_synth", "_lab_facts", "_indep_walker", "_cohort_subjects", "_coverage"):
     _register_helper(_helper)
 

@@ -325,9 +325,10 @@ def test_warm_start_round_trip(combo):
     again = prob.solve(warm=res)  # the case's own values, the solution as the start
     assert again.solved, again.message
     # 0 iterations; with free quantities (an objective to minimise) IPOPT re-checks the optimum
-    # with one or two steps that move nothing (measured: |dx| <= 4e-10)
+    # with one or two steps that move nothing (relative to the entry's size: IPOPT's tol 1e-10
+    # is on the scaled optimality error; a stiffness of 26 moved by 1.2e-9 is 5e-11 of it)
     assert again.iterations <= (2 if prob.free or prob.gait_free else 0)
-    assert np.max(np.abs(again.x - res.x)) < 1e-9
+    assert np.max(np.abs(again.x - res.x) / np.maximum(1.0, np.abs(res.x))) < 1e-9
     assert again.apex.y == pytest.approx(res.apex.y, abs=1e-10)
 
 

@@ -330,6 +330,14 @@ def test_rk_and_dop853_agree(name):
             af, ar = pf.at(t), pr.at(t)
             assert np.max(np.abs(af["xd"] - ar["xd"])) < 1e-8
             assert np.max(np.abs(af["grf"] - ar["grf"])) < 1e-7
+        # the vectorised dense output (one call per phase) is the pointwise one, on either path
+        ts = np.linspace(pf.t[0], pf.t[-1], 5)
+        for ph in (pf, pr):
+            many = ph.at_many(ts)
+            for i, t in enumerate(ts):
+                one = ph.at(t)
+                for key in ("xd", "grf", "cop", "cop_speed"):
+                    assert np.max(np.abs(many[key][:, i] - one[key])) < 1e-12, (name, key)
     of, orf = fast.outputs(), ref.outputs()
     for key in ("stride_time", "stride_length", "speed", "energy"):
         assert of[key] == pytest.approx(orf[key], abs=1e-9)
