@@ -2,7 +2,9 @@
 
 Every subcommand is a module of :mod:`slipfit.commands` with ``add_parser(subparsers)``, which
 registers its parser and sets ``func`` (called with the parsed arguments, returning the exit
-code).
+code).  :func:`main` imports only the module of the command it runs (the others are listed in
+``slipfit --help`` from :data:`slipfit.commands.SUBCOMMANDS`), so that start-up costs only what
+that command needs.
 
 Errors (:func:`main`): invalid input of any command (a ValueError, which every validation of the
 package raises, an unreadable or unwritable path, a bad option) is ONE line on stderr,
@@ -21,7 +23,7 @@ import traceback
 import warnings
 from typing import NoReturn, Sequence
 
-from slipfit.commands import COMMANDS
+from slipfit.commands import SUBCOMMANDS, command_module
 from slipfit.commands.common import EXIT_FAILED, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_INVALID
 
 #: Exceptions that are the user's input (a value, a file, a folder), not a bug.
@@ -35,8 +37,13 @@ class Parser(argparse.ArgumentParser):
         self.exit(EXIT_INVALID, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The ``slipfit`` parser, one subcommand per module of :data:`slipfit.commands.COMMANDS`."""
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The ``slipfit`` parser, one subcommand per entry of :data:`slipfit.commands.SUBCOMMANDS`.
+
+    ``only``: give the whole parser of that subcommand alone (importing its module) and list the
+    others by name and help line only; ``""``: every subcommand by name and help line (enough
+    for ``slipfit --help`` and an unknown command).  None (default): every subcommand in full.
+    """
     from slipfit import __version__
 
     parser = Parser(
@@ -48,11 +55,26 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--debug", action="store_true",
                         help="show the Python traceback of an input error too")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
-    for command in COMMANDS:
-        p = command.add_parser(sub)
-        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
-                       help="show the Python traceback of an input error too")
+    for command in SUBCOMMANDS:
+        if only is None or command.name == only:
+            p = command_module(command.name).add_parser(sub)
+            p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                           help="show the Python traceback of an input error too")
+        else:
+            sub.add_parser(command.name, help=command.help)
     return parser
+
+
+def command_of(argv: Sequence[str]) -> str:
+    """The subcommand named in ``argv`` (the first argument not an option: the main parser's
+    options take no value), or ``""`` when there is none or it is not a known subcommand."""
+    names = {c.name for c in SUBCOMMANDS}
+    for arg in argv:
+        if arg == "--":
+            break
+        if not arg.startswith("-"):
+            return arg if arg in names else ""
+    return ""
 
 
 def one_line(exc: BaseException) -> str:
@@ -67,7 +89,8 @@ def one_line(exc: BaseException) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``slipfit`` console script; returns the exit code."""
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(command_of(argv))
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()

@@ -28,7 +28,6 @@ from typing import Any, Callable, Protocol
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from .units import ND_UNITS, SI_UNITS, Scale
 
@@ -238,9 +237,29 @@ def _refined_extreme(phases: list, leg: str | None, what: str, t0: float, t1: fl
             a = ph.at(t)
             return -sign * (a["grf"][2 * k_leg + 1] if what == "fy" else a["xd"][1])
 
-        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10})
-        best = max(best, -float(r.fun))
+        best = max(best, -_golden_min(f, lo, hi, 1e-10))
     return sign * best
+
+
+_INV_PHI = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def _golden_min(f: Callable[[float], float], lo: float, hi: float, xatol: float) -> float:
+    """min of ``f`` over [lo, hi] by golden-section search to ``xatol`` (its unit: that of t),
+    the ends included (scipy.optimize is not imported for this: it is 0.3-0.6 s of start-up)."""
+    a, b = lo, hi
+    c, d = b - _INV_PHI * (b - a), a + _INV_PHI * (b - a)
+    fc, fd = f(c), f(d)
+    while b - a > xatol:
+        if fc <= fd:
+            b, d, fd = d, c, fc
+            c = b - _INV_PHI * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + _INV_PHI * (b - a)
+            fd = f(d)
+    return min(fc, fd, f(lo), f(hi))
 
 
 def _peak_fy_numeric(gait, ev: StrideEvents) -> dict[str, float]:

@@ -28,12 +28,10 @@ import math
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import casadi as ca
 import numpy as np
-import pandas as pd
-from scipy.integrate import solve_ivp
 
 from . import integrate
 from .integrate import EventSpec, PhaseIntegrator, SimulationFailure
@@ -44,6 +42,9 @@ from .params import ModelConfig, Params
 from .schema import validate
 from .status import Status
 from .units import Scale
+
+if TYPE_CHECKING:  # pandas is imported by the two methods returning a DataFrame (start-up time)
+    import pandas as pd
 
 NEWTON_TOL = 1e-13
 """Absolute tolerance on each algebraic residual |g| (in the residual's unit: rad for tan,
@@ -391,6 +392,8 @@ class Gait:
         Columns: ``t`` (from TD), ``fx``, ``fy`` (body weights), ``power`` = Fx vx + Fy vy and
         ``power_y`` = Fy vy (m g sqrt(g l0)), ``cop`` = p - p(TD) (l0), ``cop_speed`` (sqrt(g l0)).
         """
+        import pandas as pd
+
         if leg not in self.config.legs:
             raise ValueError(f"leg {leg!r} is not one of {self.config.legs}")
         rows = []
@@ -412,6 +415,8 @@ class Gait:
 
     def trajectory(self) -> pd.DataFrame:
         """The whole run: t, x, y, vx, vy, phase, stance, energy and per leg cop_/fx_/fy_<leg>."""
+        import pandas as pd
+
         rows = []
         for ph in self.phases:
             d: dict[str, Any] = {"t": ph.t, "x": ph.com[0], "y": ph.com[1], "vx": ph.com[2],
@@ -572,6 +577,8 @@ class _Simulator:
                          float(a["cop_speed"][0]), st.theta_td)
 
     def _run(self, ev: PhaseEvaluator, xd0: np.ndarray, t0: float, events: list):
+        from scipy.integrate import solve_ivp  # the "dop853" method only (start-up time)
+
         try:
             sol = solve_ivp(ev.rhs, (t0, t0 + self.max_time), xd0, method="DOP853",
                             rtol=self.rtol, atol=self.atol, events=events, dense_output=True)

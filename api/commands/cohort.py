@@ -11,6 +11,7 @@ from slipfit.fits.cohort.summary import format_number
 from slipfit.fits.cohort.variants import VARIANTS
 from slipfit.models.laws import FIT_DEFAULT_COP
 
+from . import HELP
 from .common import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, InvalidInput, check_output_dir
 
 
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``slipfit cohort NAME_OR_FILE --models M1,M2 --out DIR [...]``."""
     p = subparsers.add_parser(
-        "cohort", help="fit a cohort of subjects x model variants into a folder",
+        "cohort", help=HELP["cohort"],
         description="Fit every subject of a cohort (built-in 'stroke', or a CSV of subjects in the "
                     "columns of Subject.to_row) with each model variant; one JSON per fit in "
                     "DIR/fits/, DIR/results.csv, DIR/summary.md. A rerun skips finished fits. "

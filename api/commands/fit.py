@@ -8,6 +8,7 @@ from typing import Any
 from slipfit.models.jsonio import write_json
 from slipfit.models.laws import FIT_DEFAULT_COP, cop_law_names
 
+from . import HELP
 from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_file, load_json
 
 #: Most multistart starts a fit may be asked for on the command line.
@@ -93,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``slipfit fit SUBJECT.json --out FIT.json [--model] [--free] [--starts] [--seed]``."""
     p = subparsers.add_parser(
-        "fit", help="fit the model to a subject's gait data",
+        "fit", help=HELP["fit"],
         description="Fit a SLIP-COP walking model to SUBJECT.json (SPEC section 9); options given "
                     "here override the file's model/free. A solved fit lists its quality "
                     "warnings (poor errors or R^2, implausible gait).")

@@ -9,6 +9,7 @@ from pathlib import Path
 from slipfit.fits.ingest.pipeline import ingest, write_subject
 from slipfit.fits.ingest.io import IngestWarning
 
+from . import HELP
 from .common import InvalidInput, check_output_file
 
 
@@ -87,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``slipfit ingest``."""
-    p = subparsers.add_parser("ingest", help="lab files of one trial -> subject JSON (SPEC sec. 9)",
+    p = subparsers.add_parser("ingest", help=HELP["ingest"],
                               description=ingest.__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("files", nargs="+",

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from slipfit.fits.ingest.study import SCHREIBER_PATTERN, ingest_dir
 
+from . import HELP
 from .common import InvalidInput, check_output_dir
 
 
@@ -45,8 +46,7 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``slipfit ingest-dir``."""
     from slipfit.fits.ingest import study
-    p = subparsers.add_parser("ingest-dir", help="a lab folder of trials -> subjects, a tidy table "
-                              "for slipfit cohort, and per-condition mean +- SD subjects",
+    p = subparsers.add_parser("ingest-dir", help=HELP["ingest-dir"],
                               description=study.__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("dir", help="lab folder (subjects / conditions / trials)")

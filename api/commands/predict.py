@@ -7,6 +7,7 @@ import math
 
 from slipfit.models.jsonio import write_json
 
+from . import HELP
 from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_file, load_json, summarise
 
 
@@ -50,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``slipfit predict FIT.json --speed V [--out RESULT.json]``."""
     p = subparsers.add_parser(
-        "predict", help="the fitted subject's gait at another walking speed",
+        "predict", help=HELP["predict"],
         description="Predict the periodic gait of a solved FIT (slipfit fit --out FIT.json) at "
                     "walking speed V m/s (stride length / stride time, never the apex speed): the "
                     "fitted parameters kept, the apex speed (and, where the periodicity or the "

@@ -8,6 +8,7 @@ from pathlib import Path
 from slipfit.fits.report.build import FIGURES_DIR, MAP_BUDGET_S, build_report
 from slipfit.models.status import Status
 
+from . import HELP
 from .common import InvalidInput, check_output_dir
 
 
@@ -35,7 +36,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     """Register ``slipfit report DIR [--no-map] [--subjects ...] [--map-grid N]
     [--map-fit ID[__MODEL]] [--map-budget S] [--html]``."""
     p = subparsers.add_parser(
-        "report", help="figures and a Markdown report of a store of fits",
+        "report", help=HELP["report"],
         description="Write DIR/report.md and PNG figures in DIR/figures from a store written by "
                     "the batch layer (DIR/fits/*.json, DIR/results.csv, DIR/config.json, "
                     "optional DIR/summary.json). Exit 2 if DIR has no fits.")

@@ -5,6 +5,7 @@ import argparse
 
 from slipfit.models.jsonio import write_json
 
+from . import HELP
 from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_file, load_json, summarise
 
 #: Most steps one simulation may take (each is an event-driven integration of a few phases).
@@ -34,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``slipfit simulate``."""
     p = subparsers.add_parser(
-        "simulate", help="simulate a CASE from its apex state (no solving)",
+        "simulate", help=HELP["simulate"],
         description="Event-driven simulation of a CASE (SPEC section 9) from CASE.apex; prints the "
                     "section 6 outputs and writes a RESULT (status simulated | fell | invalid_input).")
     p.add_argument("case", metavar="CASE.json", help="CASE file with model, params and apex")

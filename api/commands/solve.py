@@ -7,6 +7,7 @@ from slipfit.models.jsonio import write_json
 from slipfit.models.status import SPEC_STATUSES, Status
 from slipfit.ocp.cases import ALL_CASES as builtin_cases
 
+from . import HELP
 from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_file, load_json, summarise
 
 
@@ -42,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``slipfit solve``."""
     p = subparsers.add_parser(
-        "solve", help="find the periodic gait of a CASE (multi-phase NLP, IPOPT), verified",
+        "solve", help=HELP["solve"],
         description="Solve a CASE (SPEC section 9) for its periodic gait; free quantities are kept "
                     "closest to their given values. RESULT status: "
                     + " | ".join(SPEC_STATUSES) + ".")
