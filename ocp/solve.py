@@ -20,6 +20,7 @@ from slipfit.models.schema import validate
 from slipfit.models.simulate import Gait, event_mismatch, simulate
 from slipfit.models.status import Status
 
+from . import nlpcache
 from .guess import initial_point
 from .homotopy import homotopy_solve
 from .phases import phase_plan
@@ -120,16 +121,26 @@ def build_nlp(case: Case, free: list[tuple[str, str]], gait_free: bool, mesh: li
               opts: SolveOptions, hook: ObjectiveHook | None = None, hook_key: Any = None) -> GaitNLP:
     """A cached :class:`GaitNLP` for this structure (laws, free set, mesh, hook, and the
     registered parameter names: an NLP declares every registered parameter, so one built while a
-    user's law was registered must not serve a case after the law is unregistered)."""
+    user's law was registered must not serve a case after the law is unregistered).  Not in this
+    process's cache, it is loaded from the disk cache or built and stored there
+    (:func:`slipfit.ocp.nlpcache.cached_nlp`; ``nlp.cache_note`` says why it was not used)."""
     first = case.apex.leg if case.apex is not None else case.config.legs[0]
     key = (case.config, tuple(free), case.gait_quantity, gait_free, tuple(mesh), opts.degree,
            opts.scheme, first, hook_key if hook is not None else None, opts.regularisation,
            tuple(PARAM_SPECS))
     nlp = _NLP_CACHE.get(key)
     if nlp is None:
-        nlp = GaitNLP(case.config, free, gait_quantity=case.gait_quantity, gait_free=gait_free,
-                      n_intervals=mesh, degree=opts.degree, scheme=opts.scheme,
-                      objective_hook=hook, first_leg=first, regularisation=opts.regularisation)
+        kw = dict(gait_quantity=case.gait_quantity, gait_free=gait_free, n_intervals=list(mesh),
+                  degree=opts.degree, scheme=opts.scheme, first_leg=first,
+                  regularisation=opts.regularisation)
+        structure = None  # the disk cache (slipfit.ocp.nlpcache): NLPs without a hook, own laws
+        if hook is None and nlpcache.storable(case.config):
+            structure = {"config": case.config.to_dict(), "free": [list(f) for f in free],
+                         **{k: (float(v) if k == "regularisation" else v) for k, v in kw.items()},
+                         "param_names": list(PARAM_SPECS)}
+        nlp = nlpcache.cached_nlp(
+            structure, lambda: GaitNLP(case.config, free, objective_hook=hook, **kw),
+            lambda functions, meta: GaitNLP.restore(functions, meta, case.config, free, **kw))
         if len(_NLP_CACHE) > 64:
             _NLP_CACHE.pop(next(iter(_NLP_CACHE)))
         _NLP_CACHE[key] = nlp
@@ -190,6 +201,14 @@ class GaitResult:
         if self.case.scale is not None:
             out["outputs_si"] = sim.get("outputs_si") if sim else None
         return out
+
+
+def _with_cache_note(result: GaitResult) -> GaitResult:
+    """``result`` with the note of its NLP's disk cache, if the cache could not be used."""
+    note = getattr(result.nlp, "cache_note", None)
+    if note and note not in result.notes:
+        result.notes.append(note)
+    return result
 
 
 def _event_error(nlp_events: list[dict], gait: Gait) -> float:
@@ -304,14 +323,14 @@ class GaitProblem:
                           guess_gait=guess_gait, warm_duals=warm_duals, ipopt=ipopt,
                           refinements=refinements)
         if res.solved or warm is not None or not homotopy:
-            return res
+            return _with_cache_note(res)
         alt = homotopy_solve(self, params or self.case.params,
                              self.case.gait_value if gait_value is None else gait_value, hook_values)
         if alt is not None and alt.solved:
             alt.notes.append(f"direct solve: {res.status} ({res.message}); solved by homotopy")
             alt.wall_s += res.wall_s
-            return alt
-        return res
+            return _with_cache_note(alt)
+        return _with_cache_note(res)
 
     def solve_once(self, params: Params | None = None, gait_value: float | None = None, *,
                    warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,

@@ -527,6 +527,102 @@ class GaitNLP:
         self._eval_params = ca.Function("params", [self.x, self.p],
                                         [ca.vertcat(*[hz.params[(n, l)] for n in self.param_names for l in legs])])
 
+    # ------------------------------------------------------------------ storing
+    #: Names of the CasADi Functions of :meth:`export` (the NLP ``nlp(x, p) -> (f, g)`` and the
+    #: evaluators of :meth:`evaluate`), in their stored order.
+    FUNCTIONS = ("nlp", "outputs", "events", "apex", "params")
+
+    def export(self) -> tuple[list[ca.Function], dict[str, Any]]:
+        """What :meth:`restore` needs to rebuild this NLP without transcribing it again: its
+        CasADi Functions (:data:`FUNCTIONS`, serialisable with ``Function.save``) and plain
+        JSON-able metadata (layout, bounds, output and event keys).  ValueError when the layout
+        has an entry JSON cannot hold (an objective parameter with a key other than a string)."""
+        nlp_fn = ca.Function("nlp", [self.x, self.p], [self.f, self.g], ["x", "p"], ["f", "g"])
+        lay = self.layout
+        for key, _, _ in lay.p_entries:
+            if not isinstance(key.name, str):
+                raise ValueError(f"NLP parameter {key!r}: only string keys can be stored")
+
+        def sl(s: slice) -> list[int]:
+            return [s.start, s.stop]
+
+        meta = {
+            "x_blocks": [list(b) for b in lay.x_blocks],
+            "p_entries": [[k.kind, k.name, k.leg, start, n] for k, start, n in lay.p_entries],
+            "groups": [list(g) for g in lay.groups],
+            "phases": [[pb.index, pb.N, pb.nd, pb.na, sl(pb.X), sl(pb.Xc), sl(pb.Z), sl(pb.Zc)]
+                       for pb in lay.phases],
+            "lbx": self.lbx.tolist(), "ubx": self.ubx.tolist(),
+            "lbg": self.lbg.tolist(), "ubg": self.ubg.tolist(),
+            "out_keys": [list(k) for k in self._out_keys],
+            "event_keys": [list(k) for k in self._event_keys],
+            "param_names": list(self.param_names),
+        }
+        return [nlp_fn, self._eval_outputs, self._eval_events, self._eval_apex, self._eval_params], meta
+
+    @classmethod
+    def restore(cls, functions: list[ca.Function], meta: dict[str, Any], config: ModelConfig,
+                free: list[tuple[str, str]] = (), *, gait_quantity: str = "apex_speed",
+                gait_free: bool = False, n_intervals: int | list[int] = 12, degree: int = 3,
+                scheme: str = "legendre", first_leg: str | None = None,
+                regularisation: float = 1.0) -> "GaitNLP":
+        """The NLP :meth:`export` described, for the same structure (the arguments of the
+        constructor, without an objective hook).  It solves, evaluates and reports violations
+        as a built one; it has no :attr:`symbols` (an objective or sensitivity needing them
+        builds the NLP).  ValueError when the stored parts do not fit the structure."""
+        self = cls.__new__(cls)
+        self.config, self.law, self.td_law = config, config.cop_law, config.touchdown_law
+        self.free = list(free)
+        self.gait_quantity, self.gait_free = gait_quantity, gait_free
+        self.plan = phase_plan(config.legs, config.symmetric, first_leg)
+        nph = len(self.plan.phases)
+        self.n_intervals = [n_intervals] * nph if isinstance(n_intervals, int) else list(n_intervals)
+        self.colloc = collocation(degree, scheme)
+        self.regularisation = regularisation
+        self.param_names = tuple(meta["param_names"])
+        if self.param_names != tuple(PARAM_NAMES):
+            raise ValueError(f"stored NLP declares parameters {list(self.param_names)}, "
+                             f"registered now: {list(PARAM_NAMES)}")
+        if len(functions) != len(cls.FUNCTIONS) or [fn.name() for fn in functions] != list(cls.FUNCTIONS):
+            raise ValueError(f"stored NLP functions {[fn.name() for fn in functions]}, "
+                             f"expected {list(cls.FUNCTIONS)}")
+        self._solvers = {}
+        nlp_fn, self._eval_outputs, self._eval_events, self._eval_apex, self._eval_params = functions
+        self.x, self.p = nlp_fn.sx_in(0), nlp_fn.sx_in(1)
+        self.f, self.g = nlp_fn(self.x, self.p)
+        self.lbx, self.ubx = np.array(meta["lbx"], float), np.array(meta["ubx"], float)
+        self.lbg, self.ubg = np.array(meta["lbg"], float), np.array(meta["ubg"], float)
+
+        def sl(v: list[int]) -> slice:
+            return slice(int(v[0]), int(v[1]))
+
+        self.layout = VariableLayout(
+            [Block(n, int(a), int(b)) for n, a, b in meta["x_blocks"]],
+            [(ParamKey(kind, name, leg), int(start), int(n)) for kind, name, leg, start, n in meta["p_entries"]],
+            [Group(n, int(a), int(b), k) for n, a, b, k in meta["groups"]],
+            [PhaseBlocks(int(i), int(N), int(nd), int(na), sl(X), sl(Xc), sl(Z), sl(Zc))
+             for i, N, nd, na, X, Xc, Z, Zc in meta["phases"]])
+        if [pb.N for pb in self.layout.phases] != self.n_intervals \
+                or self.lbx.size != self.x.numel() or self.lbg.size != self.g.numel():
+            raise ValueError("stored NLP does not fit its structure (mesh or sizes differ)")
+        self.phase_sizes = [{"N": pb.N, "nd": pb.nd, "na": pb.na} for pb in self.layout.phases]
+        self._out_keys = [(n, l) for n, l in meta["out_keys"]]
+        self._event_keys = [(l, k, s) for l, k, s in meta["event_keys"]]
+        return self
+
+    @property
+    def symbols(self) -> GaitSymbols:
+        """Symbolic handles of the NLP (objectives, sensitivities); a restored NLP has none."""
+        try:
+            return self.__dict__["symbols"]
+        except KeyError:
+            raise AttributeError("this GaitNLP was restored from the NLP cache and has no symbols; "
+                                 "build it (GaitNLP(...)) for objectives or sensitivities") from None
+
+    @symbols.setter
+    def symbols(self, value: GaitSymbols) -> None:
+        self.__dict__["symbols"] = value
+
     # ------------------------------------------------------------------ solving
     def solver(self, warm: bool = False, ipopt: dict | None = None) -> ca.Function:
         """The IPOPT solver (built once per option set, cached)."""

@@ -1,9 +1,12 @@
 """Generic test helpers."""
 from __future__ import annotations
 
+import atexit
 import importlib.util
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 from typing import Callable
 
@@ -20,6 +23,10 @@ def _register_helper(name: str) -> None:
     sys.modules[name] = mod
     spec.loader.exec_module(mod)
 
+
+_NLP_CACHE_DIR = tempfile.mkdtemp(prefix="slipfit-test-nlp-cache-")
+os.environ["SLIPFIT_CACHE_DIR"] = _NLP_CACHE_DIR  # never the user's ~/.cache (subprocesses too)
+atexit.register(shutil.rmtree, _NLP_CACHE_DIR, True)
 
 for _helper in ("_slip_synth", "_fit_synth", "_lab_facts", "_indep_walker", "_cohort_subjects", "_coverage"):
     _register_helper(_helper)

@@ -1,0 +1,227 @@
+"""A disk cache of built gait NLPs, so that a new process does not transcribe the same NLP again.
+
+An entry is two files in the cache folder: ``nlp-<hash>.casadi`` (the NLP's CasADi Functions,
+written with a ``casadi.FileSerializer``: the expression function ``nlp(x, p) -> (f, g)`` and the
+evaluators of its results) and ``nlp-<hash>.json`` (its plain metadata: layout, bounds, names, the
+full key and the SHA-256 of the ``.casadi`` file; no pickle).  The IPOPT solver itself is not
+stored: ``casadi.nlpsol`` is created from the loaded function in every process, because a stored
+solver is ten times larger on disk (its derivative functions, 6 MB for builtin:geyer_2006) and
+loading it took as long as creating it (0.06 s, CasADi 3.8, measured).
+
+The key is a stable JSON text of the NLP's structure (the model configuration, free set, mesh,
+collocation, first leg, regularisation, gait quantity, registered parameter names), of the CasADi
+and slipfit versions, and of a fingerprint of the source of :mod:`slipfit.models` and
+:mod:`slipfit.ocp` (a changed transcription never loads an old NLP).  NLPs with an objective hook
+and NLPs of laws defined outside slipfit (a user's law under a registered name could change
+between processes) are never stored.
+
+Folder: ``$SLIPFIT_CACHE_DIR``, else ``$XDG_CACHE_HOME/slipfit``, else ``~/.cache/slipfit``;
+``SLIPFIT_CACHE_DIR=off`` disables the cache.  A folder that cannot be written, or a corrupt or
+incompatible entry, is never an error: the NLP is built, and :func:`cached_nlp` records why the
+cache was not used (``nlp.cache_note``, which the solve adds to the result's notes).
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import tempfile
+import time
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Callable
+
+import casadi as ca
+
+#: Version of the entry format (part of the key).
+FORMAT = 1
+
+#: Values of ``SLIPFIT_CACHE_DIR`` that disable the cache.
+OFF_VALUES = ("off", "none", "no", "false", "0")
+
+ENV_VAR = "SLIPFIT_CACHE_DIR"
+
+
+def cache_dir() -> Path | None:
+    """The NLP cache folder (see the module docstring), or None when the cache is disabled."""
+    env = os.environ.get(ENV_VAR, "").strip()
+    if env:
+        if env.lower() in OFF_VALUES:
+            return None
+        return Path(env).expanduser() / "nlp"
+    xdg = os.environ.get("XDG_CACHE_HOME", "").strip()
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "slipfit" / "nlp"
+
+
+@lru_cache(maxsize=1)
+def source_fingerprint() -> str:
+    """SHA-256 of the Python source of :mod:`slipfit.models` and :mod:`slipfit.ocp` (names and
+    contents), so an entry written by other code is a miss."""
+    h = hashlib.sha256()
+    here = Path(__file__).resolve().parent
+    models = Path(__import__("slipfit.models", fromlist=["_"]).__file__).resolve().parent
+    for folder in (models, here):
+        for path in sorted(folder.glob("*.py")):
+            h.update(f"{folder.name}/{path.name}\0".encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _defined_in_slipfit(record: Any, depth: int = 0) -> bool:
+    """Every callable of a law record (and of its path constraints) is slipfit's own code."""
+    if callable(record) and not dataclasses.is_dataclass(record):
+        return str(getattr(record, "__module__", "")).startswith("slipfit.")
+    if depth > 3:
+        return True
+    if dataclasses.is_dataclass(record):
+        return all(_defined_in_slipfit(getattr(record, f.name), depth + 1)
+                   for f in dataclasses.fields(record))
+    if isinstance(record, (tuple, list)):
+        return all(_defined_in_slipfit(v, depth + 1) for v in record)
+    return True
+
+
+def storable(config: Any) -> bool:
+    """Whether NLPs of ``config`` (a ModelConfig) may be stored: its laws are slipfit's own."""
+    return _defined_in_slipfit(config.cop_law) and _defined_in_slipfit(config.touchdown_law)
+
+
+def structure_key(structure: dict[str, Any]) -> dict[str, Any]:
+    """The full key of an NLP ``structure`` (JSON-able values): the structure plus the format,
+    the CasADi and slipfit versions and the source fingerprint."""
+    from slipfit import __version__
+
+    return {"format": FORMAT, "casadi": ca.__version__, "slipfit": __version__,
+            "source": source_fingerprint(), **structure}
+
+
+def _key_text(key: dict[str, Any]) -> str:
+    return json.dumps(key, sort_keys=True, separators=(",", ":"))
+
+
+def entry_paths(folder: Path, key: dict[str, Any]) -> tuple[Path, Path]:
+    """The ``.casadi`` and ``.json`` files of ``key`` in ``folder``."""
+    digest = hashlib.sha256(_key_text(key).encode()).hexdigest()[:24]
+    return folder / f"nlp-{digest}.casadi", folder / f"nlp-{digest}.json"
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+class CacheMiss(Exception):
+    """No usable entry; ``note`` says why when it is worth telling (None: simply absent)."""
+
+    def __init__(self, note: str | None = None) -> None:
+        super().__init__(note or "no entry")
+        self.note = note
+
+
+def load(folder: Path, key: dict[str, Any]) -> tuple[list[ca.Function], dict[str, Any]]:
+    """The stored Functions and metadata of ``key``; :class:`CacheMiss` when there are none or
+    they are unusable (a corrupt or incompatible entry, with its reason)."""
+    fn_path, meta_path = entry_paths(folder, key)
+    try:
+        text = meta_path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise CacheMiss() from None
+    except OSError as exc:
+        raise CacheMiss(f"cannot read {meta_path} ({exc.strerror or exc})") from None
+    try:
+        doc = json.loads(text)
+        stored_key, meta, digest = doc["key"], doc["meta"], doc["casadi_sha256"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise CacheMiss(f"{meta_path} is corrupt ({type(exc).__name__}: {exc})") from None
+    if _key_text(stored_key) != _key_text(key):
+        raise CacheMiss(f"{meta_path} is for another NLP structure")
+    try:
+        actual = _sha256(fn_path)
+    except OSError as exc:
+        raise CacheMiss(f"cannot read {fn_path} ({exc.strerror or exc})") from None
+    if actual != digest:  # checked before CasADi reads it: a damaged file must not reach it
+        raise CacheMiss(f"{fn_path} is corrupt (checksum differs from its record)")
+    try:
+        functions = ca.FileDeserializer(str(fn_path)).unpack()
+    except Exception as exc:  # CasADi's own errors (another serialisation version...)
+        raise CacheMiss(f"{fn_path} could not be read by CasADi {ca.__version__} "
+                        f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
+    if not isinstance(functions, list):
+        functions = [functions]
+    return functions, meta
+
+
+def _write_atomic(folder: Path, target: Path, write: Callable[[str], None]) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def save(folder: Path, key: dict[str, Any], functions: list[ca.Function], meta: dict[str, Any]) -> None:
+    """Store an entry (the ``.casadi`` file first, then the ``.json`` record naming its checksum:
+    a reader sees a whole entry or none).  OSError when the folder cannot be written."""
+    folder.mkdir(parents=True, exist_ok=True)
+    fn_path, meta_path = entry_paths(folder, key)
+
+    def write_functions(tmp: str) -> None:
+        s = ca.FileSerializer(tmp)
+        s.pack(list(functions))
+        del s  # closes the file
+
+    _write_atomic(folder, fn_path, write_functions)
+    doc = {"key": key, "casadi_sha256": _sha256(fn_path), "meta": meta}
+    _write_atomic(folder, meta_path, lambda tmp: Path(tmp).write_text(json.dumps(doc), encoding="utf-8"))
+
+
+def cached_nlp(structure: dict[str, Any] | None, build: Callable[[], Any],
+               restore: Callable[[list[ca.Function], dict[str, Any]], Any]) -> Any:
+    """The NLP of ``structure`` loaded from the cache folder, else ``build()`` (then stored).
+
+    ``structure``: JSON-able description of everything the NLP depends on (None: never cached,
+    e.g. an NLP with an objective hook); ``build()`` builds it, ``restore(functions, meta)``
+    rebuilds it from a stored entry (``nlp.export()`` gives both).  The returned NLP has
+    ``build_info`` (``{"source": "cache" | "built", "seconds": ...}``, s; after a build also
+    ``save_seconds``) and ``cache_note`` (None,
+    or why the cache was not used).
+    """
+    folder = cache_dir() if structure is not None else None
+    t0 = time.perf_counter()
+    note = None
+    if folder is not None:
+        key = structure_key(structure)
+        try:
+            functions, meta = load(folder, key)
+            nlp = restore(functions, meta)
+        except CacheMiss as miss:
+            note = miss.note
+        except (ValueError, KeyError, TypeError, IndexError) as exc:
+            note = f"stored entry does not fit ({type(exc).__name__}: {exc})"
+        else:
+            nlp.build_info = {"source": "cache", "seconds": time.perf_counter() - t0}
+            nlp.cache_note = None
+            return nlp
+    nlp = build()
+    nlp.build_info = {"source": "built", "seconds": time.perf_counter() - t0}
+    if folder is not None:
+        t1 = time.perf_counter()
+        try:
+            functions, meta = nlp.export()
+            save(folder, key, functions, meta)
+        except OSError as exc:
+            where = exc.filename or folder
+            note = ((note + "; ") if note else "") + \
+                f"cannot write in {where} ({exc.strerror or exc})"
+        except ValueError:  # a layout JSON cannot hold: not stored, nothing wrong
+            pass
+        nlp.build_info["save_seconds"] = time.perf_counter() - t1
+    nlp.cache_note = (f"NLP cache not used ({note}): the NLP was built" if note else None)
+    return nlp

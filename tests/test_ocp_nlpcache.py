@@ -1,0 +1,141 @@
+"""The disk cache of built NLPs (slipfit.ocp.nlpcache): a stored NLP solves to the same verified
+gait as a freshly built one, in this process and in a new one; corrupt entries, an unwritable
+folder, another CasADi version and a disabled cache all fall back to building."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from slipfit.ocp import nlpcache
+from slipfit.ocp import solve as solve_mod
+from slipfit.ocp.cases import ALL_CASES
+from slipfit.ocp.solve import GaitProblem, SolveOptions, build_nlp
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    """An empty cache folder, and an empty in-process NLP cache (so every NLP is loaded or built)."""
+    monkeypatch.setenv("SLIPFIT_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(solve_mod, "_NLP_CACHE", {})
+    return tmp_path / "cache" / "nlp"
+
+
+def _solve(name: str):
+    solve_mod._NLP_CACHE.clear()
+    return GaitProblem(ALL_CASES[name]()).solve()
+
+
+def _entries(folder):
+    return sorted(p.name for p in folder.glob("nlp-*")) if folder.is_dir() else []
+
+
+@pytest.mark.parametrize("name", ["geyer_2006", "tan_3"])  # a fixed COP, an algebraic (DAE) COP
+def test_a_stored_nlp_solves_to_the_same_verified_gait(cache, name):
+    built = _solve(name)
+    assert built.nlp.build_info["source"] == "built" and built.solved
+    assert len(_entries(cache)) == 2  # the .casadi functions and their .json record
+    loaded = _solve(name)
+    assert loaded.nlp.build_info["source"] == "cache"
+    assert loaded.nlp is not built.nlp
+    # every solve is verified by re-simulating the NLP's apex (status solved only then)
+    assert loaded.solved, loaded.message
+    assert not [n for n in loaded.notes if "cache" in n]
+    np.testing.assert_allclose(loaded.x, built.x, rtol=0, atol=1e-9)
+    assert loaded.mesh == built.mesh and loaded.iterations == built.iterations
+    # the restored NLP evaluates, bounds and reports like the built one at the same point
+    p = built.nlp.parameter_vector(built.params, built.case.gait_value)
+    assert loaded.nlp.evaluate(built.x, p) == built.nlp.evaluate(built.x, p)
+    for attr in ("lbx", "ubx", "lbg", "ubg"):
+        np.testing.assert_array_equal(getattr(loaded.nlp, attr), getattr(built.nlp, attr))
+    assert loaded.nlp.layout.groups == built.nlp.layout.groups
+    assert loaded.nlp.layout.p_names == built.nlp.layout.p_names
+    g = np.array(ca.Function("g", [loaded.nlp.x, loaded.nlp.p], [loaded.nlp.g])(built.x, p)).ravel()
+    assert loaded.nlp.violations(g) == built.nlp.violations(g)
+    with pytest.raises(AttributeError, match="restored from the NLP cache"):
+        loaded.nlp.symbols
+
+
+def test_a_new_process_loads_the_nlp_instead_of_building_it(cache):
+    code = textwrap.dedent("""
+        from slipfit.ocp.cases import ALL_CASES
+        from slipfit.ocp.solve import GaitProblem
+        r = GaitProblem(ALL_CASES["geyer_2006"]()).solve()
+        print(r.nlp.build_info["source"], r.status)
+    """)
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+            for _ in range(2)]
+    assert [r.stdout.split() for r in runs] == [["built", "solved"], ["cache", "solved"]]
+
+
+@pytest.mark.parametrize("which", ["casadi", "json"])
+def test_a_corrupt_entry_is_rebuilt_with_a_note(cache, which):
+    first = _solve("geyer_2006")
+    target = next(cache.glob(f"nlp-*.{which}"))
+    raw = target.read_bytes()
+    target.write_bytes(raw[: len(raw) // 2] + b"\x00garbage")
+    again = _solve("geyer_2006")
+    assert again.nlp.build_info["source"] == "built" and again.solved
+    note = [n for n in again.notes if n.startswith("NLP cache not used")]
+    assert len(note) == 1 and "corrupt" in note[0] and target.name in note[0]
+    np.testing.assert_allclose(again.x, first.x, rtol=0, atol=1e-9)
+    # the rebuilt NLP was stored again: the next process (here: solve) loads it
+    assert _solve("geyer_2006").nlp.build_info["source"] == "cache"
+
+
+def test_an_unwritable_folder_builds_with_a_note(tmp_path, monkeypatch):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("SLIPFIT_CACHE_DIR", str(blocker / "cache"))  # root cannot write there either
+    monkeypatch.setattr(solve_mod, "_NLP_CACHE", {})
+    res = _solve("geyer_2006")
+    assert res.solved and res.nlp.build_info["source"] == "built"
+    note = [n for n in res.notes if n.startswith("NLP cache not used")]
+    assert len(note) == 1 and "cannot write" in note[0]
+    d = solve_mod.solve(ALL_CASES["geyer_2006"]())  # the RESULT dict carries it as well
+    assert d["status"] == "solved" and any("cannot write" in n for n in d["notes"])
+
+
+def test_another_casadi_version_misses(cache, monkeypatch):
+    _solve("geyer_2006")
+    assert len(_entries(cache)) == 2
+    monkeypatch.setattr(ca, "__version__", ca.__version__ + ".other")
+    res = _solve("geyer_2006")
+    assert res.nlp.build_info["source"] == "built" and res.solved
+    assert not [n for n in res.notes if "cache" in n]  # a miss is not a failure
+    assert len(_entries(cache)) == 4  # its own entry beside the other version's
+
+
+def test_the_cache_can_be_disabled(tmp_path, monkeypatch):
+    monkeypatch.setenv("SLIPFIT_CACHE_DIR", "off")
+    monkeypatch.setattr(solve_mod, "_NLP_CACHE", {})
+    assert nlpcache.cache_dir() is None
+    res = _solve("geyer_2006")
+    assert res.solved and res.nlp.build_info["source"] == "built"
+    assert not [n for n in res.notes if "cache" in n]
+
+
+def test_cache_folder_from_the_environment(tmp_path, monkeypatch):
+    monkeypatch.setenv("SLIPFIT_CACHE_DIR", str(tmp_path / "c"))
+    assert nlpcache.cache_dir() == tmp_path / "c" / "nlp"
+    monkeypatch.delenv("SLIPFIT_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert nlpcache.cache_dir() == tmp_path / "xdg" / "slipfit" / "nlp"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert nlpcache.cache_dir() == tmp_path / "home" / ".cache" / "slipfit" / "nlp"
+
+
+def test_nlps_with_an_objective_hook_are_not_stored(cache):
+    case = GaitProblem(ALL_CASES["geyer_2006"]()).case
+    free = case.free_params()
+    nlp = build_nlp(case, free, False, [4, 4, 4], SolveOptions(), hook=lambda sym: 0 * sym.durations[0],
+                    hook_key="zero")
+    assert nlp.build_info["source"] == "built" and nlp.cache_note is None
+    assert _entries(cache) == []
+    plain = build_nlp(case, free, False, [4, 4, 4], SolveOptions())
+    assert plain is not nlp and len(_entries(cache)) == 2
