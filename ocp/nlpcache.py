@@ -26,6 +26,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import sys
 import tempfile
 import time
 from functools import lru_cache
@@ -91,9 +92,10 @@ def storable(config: Any) -> bool:
 def structure_key(structure: dict[str, Any]) -> dict[str, Any]:
     """The full key of an NLP ``structure`` (JSON-able values): the structure plus the format,
     the CasADi and slipfit versions and the source fingerprint."""
-    from slipfit import __version__
-
-    return {"format": FORMAT, "casadi": ca.__version__, "slipfit": __version__,
+    # the parent package is imported with this module; read from sys.modules, not imported
+    # here (the package's __init__ reaches up to slipfit.fits, above this layer)
+    version = getattr(sys.modules.get("slipfit"), "__version__", "unknown")
+    return {"format": FORMAT, "casadi": ca.__version__, "slipfit": version,
             "source": source_fingerprint(), **structure}
 
 
