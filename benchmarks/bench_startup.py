@@ -1,0 +1,151 @@
+"""Start-up of ``slipfit solve`` in fresh processes: cold NLP cache, warm cache, cache disabled.
+
+Run: ``python benchmarks/bench_startup.py [repeats]`` (default 3; medians are printed).  For each
+case (builtin:geyer_2006, a fixed COP; builtin:tan_3, an algebraic COP) and each repeat, with a new
+empty cache folder (``SLIPFIT_CACHE_DIR``): the ``slipfit solve`` command is run as a subprocess
+three times -- first (the NLP is built and stored), second (loaded), with ``SLIPFIT_CACHE_DIR=off``
+-- and the wall times and the ratios second/first and off/first are printed.  Then a probe
+process (the same solve through the Python API, timed inside) splits a cold and a warm run into:
+import, NLP (load or build + store), IPOPT solver creation (``nlpsol``), initial-guess scan
+(``GaitProblem._walking_start``, the apex-height scan), IPOPT, and the rest (verification by
+re-simulation, outputs, case parsing).  Also printed: ``import slipfit.commands.solve`` and an
+empty interpreter (``python -c pass``).  No assertions on time.
+
+Measured (CasADi 3.8.2, 2 shared cores, ``python benchmarks/bench_startup.py 3``, medians, s):
+
+    python -c pass 0.02; import slipfit.commands.solve 0.26 (was 1.7 before the lazy imports)
+
+    case        first  second   off  second/first  off/first
+    geyer_2006   0.94    0.78  0.83          0.83       0.88
+    tan_3        1.35    1.01  1.15          0.75       0.85
+
+    split (probe)   import  nlp          nlpsol  scan  ipopt  rest
+    geyer cold      0.29    0.12 built   0.07    0.31  0.02   0.08
+    geyer warm      0.29    0.02 cache   0.07    0.31  0.02   0.08
+    tan_3 cold      0.29    0.21 built   0.12    0.55  0.02   0.10
+    tan_3 warm      0.29    0.02 cache   0.12    0.55  0.02   0.10
+
+So the cache turns the NLP build (0.1-0.2 s, plus storing) into a 0.02 s load; the IPOPT solver is
+still created in every process (0.07-0.12 s: CasADi derives the Hessian and Jacobian again).  A
+second run is not yet <= 0.5 s because the initial guess's apex-height scan (0.3-0.55 s) is
+still in the solve (the lead is removing it); without it a warm geyer_2006 run is about
+0.02 + 0.29 + 0.02 + 0.07 + 0.02 + 0.08 ~ 0.5 s.
+"""
+from __future__ import annotations
+
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+CASES = ("geyer_2006", "tan_3")
+
+PROBE = textwrap.dedent("""
+    import json, sys, time
+    t0 = time.perf_counter()
+    import slipfit.commands.solve
+    from slipfit.ocp import solve as S
+    from slipfit.ocp.cases import ALL_CASES
+    t_import = time.perf_counter() - t0
+    spent = {"nlpsol": 0.0, "scan": 0.0}
+    solver, walking_start = S.GaitNLP.solver, S.GaitProblem._walking_start
+
+    def timed_solver(self, *a, **k):
+        t = time.perf_counter()
+        try:
+            return solver(self, *a, **k)
+        finally:
+            spent["nlpsol"] += time.perf_counter() - t
+
+    def timed_start(self, *a, **k):
+        t = time.perf_counter()
+        try:
+            return walking_start(self, *a, **k)
+        finally:
+            spent["scan"] += time.perf_counter() - t
+
+    S.GaitNLP.solver, S.GaitProblem._walking_start = timed_solver, timed_start
+    t1 = time.perf_counter()
+    res = S.GaitProblem(ALL_CASES[sys.argv[1]]()).solve()
+    total = time.perf_counter() - t1
+    info = res.nlp.build_info
+    nlp_s = info["seconds"] + info.get("save_seconds", 0.0)
+    print(json.dumps({"import": t_import, "nlp": nlp_s, "source": info["source"],
+                      "nlpsol": spent["nlpsol"], "scan": spent["scan"],
+                      "ipopt": res.ipopt_wall_s, "status": str(res.status),
+                      "rest": total - nlp_s - spent["nlpsol"] - spent["scan"] - res.ipopt_wall_s}))
+""")
+
+
+def _command() -> list[str]:
+    script = Path(sys.executable).with_name("slipfit")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "slipfit"]
+
+
+def _run(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall time and CPU time (user + system) of the subprocess ``argv``, s."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    out = subprocess.run(argv, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(argv)} exited {out.returncode}: {out.stderr.strip()[-400:]}")
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+
+def _wall(argv: list[str], env: dict[str, str]) -> float:
+    return _run(argv, env)[0]
+
+
+def _probe(name: str, env: dict[str, str]) -> dict:
+    out = subprocess.run([sys.executable, "-c", PROBE, name], env=env, capture_output=True,
+                         text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(repeats: int = 3) -> None:
+    env0 = dict(os.environ)
+    py = [sys.executable, "-c"]
+    empty = statistics.median(_wall(py + ["pass"], env0) for _ in range(repeats))
+    imp = statistics.median(
+        float(subprocess.run(py + ["import time; t = time.perf_counter(); import slipfit.commands.solve; "
+                                   "print(time.perf_counter() - t)"], capture_output=True, text=True,
+                             check=True).stdout) for _ in range(repeats))
+    print(f"python -c pass {empty:.3f} s; import slipfit.commands.solve {imp:.3f} s (in-process)")
+    print("\nwall time, s (CPU time user + system in brackets: the machine may be shared)")
+    print(f"{'case':12s} {'first':>13s} {'second':>13s} {'off':>13s} {'second/first':>13s} "
+          f"{'off/first':>10s}")
+    splits = {}
+    for name in CASES:
+        runs: dict[str, list[tuple[float, float]]] = {"first": [], "second": [], "off": []}
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:
+                env = {**env0, "SLIPFIT_CACHE_DIR": d}
+                argv = _command() + ["solve", f"builtin:{name}"]
+                runs["first"].append(_run(argv, env))
+                runs["second"].append(_run(argv, env))
+                runs["off"].append(_run(argv, {**env0, "SLIPFIT_CACHE_DIR": "off"}))
+        with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:
+            env = {**env0, "SLIPFIT_CACHE_DIR": d}
+            splits[name] = [_probe(name, env), _probe(name, env)]
+        m = {k: statistics.median(w for w, _ in v) for k, v in runs.items()}
+        c = {k: statistics.median(u for _, u in v) for k, v in runs.items()}
+        cols = " ".join(f"{m[k]:6.2f} ({c[k]:4.2f})" for k in ("first", "second", "off"))
+        print(f"{name:12s} {cols} {m['second'] / m['first']:13.2f} {m['off'] / m['first']:10.2f}")
+    print(f"\n{'split (probe)':16s} {'import':>6s} {'nlp':>6s} {'':6s} {'nlpsol':>6s} {'scan':>5s} "
+          f"{'ipopt':>6s} {'rest':>5s}  status")
+    for name, (cold, warm) in splits.items():
+        for label, s in (("cold", cold), ("warm", warm)):
+            print(f"{name[:10] + ' ' + label:16s} {s['import']:6.2f} {s['nlp']:6.2f} {s['source']:6s} "
+                  f"{s['nlpsol']:6.2f} {s['scan']:5.2f} {s['ipopt']:6.2f} {s['rest']:5.2f}  {s['status']}")
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3)
