@@ -16,7 +16,13 @@ and NLPs of laws defined outside slipfit (a user's law under a registered name c
 between processes) are never stored.
 
 Folder: ``$SLIPFIT_CACHE_DIR``, else ``$XDG_CACHE_HOME/slipfit``, else ``~/.cache/slipfit``;
-``SLIPFIT_CACHE_DIR=off`` disables the cache.  A folder that cannot be written, or a corrupt or
+``SLIPFIT_CACHE_DIR=off`` disables the cache.
+
+Compiled entries (``SLIPFIT_CACHE_COMPILE=1``, opt-in): the C code of the functions IPOPT
+evaluates (CasADi's code generation) is compiled once with the C compiler (``$CC``, ``cc`` or
+``gcc``) into ``nlp-<hash>.so`` beside the entry; later processes create the solver from the
+library in 1-2 ms instead of deriving it again (0.06-0.2 s).  Compiling takes 3-5 s (``-O0``),
+which is why it is not the default; no compiler, or a failing one, is a note, never an error.  A folder that cannot be written, or a corrupt or
 incompatible entry, is never an error: the NLP is built, and :func:`cached_nlp` records why the
 cache was not used (``nlp.cache_note``, which the solve adds to the result's notes).
 """
@@ -26,6 +32,8 @@ import dataclasses
 import hashlib
 import json
 import os
+import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -42,6 +50,10 @@ FORMAT = 1
 OFF_VALUES = ("off", "none", "no", "false", "0")
 
 ENV_VAR = "SLIPFIT_CACHE_DIR"
+
+#: ``SLIPFIT_CACHE_COMPILE=1``: also compile a stored NLP's functions with the C compiler
+#: (``$CC``, else ``cc``/``gcc``), once, when the entry is stored or first loaded.
+COMPILE_VAR = "SLIPFIT_CACHE_COMPILE"
 
 
 def cache_dir() -> Path | None:
@@ -184,16 +196,82 @@ def save(folder: Path, key: dict[str, Any], functions: list[ca.Function], meta: 
     _write_atomic(folder, meta_path, lambda tmp: Path(tmp).write_text(json.dumps(doc), encoding="utf-8"))
 
 
+def c_compiler() -> str | None:
+    """The C compiler for compiled entries when ``SLIPFIT_CACHE_COMPILE`` asks for them and one
+    is installed (``$CC``, else ``cc``, else ``gcc``), else None."""
+    if os.environ.get(COMPILE_VAR, "").strip().lower() not in ("1", "yes", "on", "true"):
+        return None
+    for name in (os.environ.get("CC", "").strip(), "cc", "gcc"):
+        path = shutil.which(name) if name else None
+        if path:
+            return path
+    return None
+
+
+def _library_paths(folder: Path, key: dict[str, Any]) -> tuple[Path, Path]:
+    fn_path, _ = entry_paths(folder, key)
+    return fn_path.with_suffix(".so"), fn_path.with_suffix(".so.sha256")
+
+
+def compiled_library(folder: Path, key: dict[str, Any]) -> Path | None:
+    """The compiled library of ``key``'s entry when there is one and its checksum matches."""
+    lib, digest = _library_paths(folder, key)
+    try:
+        if digest.read_text().strip() == _sha256(lib):
+            return lib
+    except OSError:
+        pass
+    return None
+
+
+def compile_nlp(folder: Path, key: dict[str, Any], nlp: Any, cc: str) -> Path:
+    """Generate the C code of ``nlp``'s IPOPT functions and compile it with ``cc`` into the
+    entry's library (``-O0``: 3-5 s for builtin:geyer_2006; ``-O1`` took 11 s for a solve only
+    20 % faster).  OSError or CalledProcessError when it cannot."""
+    lib, digest = _library_paths(folder, key)
+    with tempfile.TemporaryDirectory(prefix=".compile-", dir=folder) as tmp:
+        cg = ca.CodeGenerator("nlp.c")
+        for fn in nlp.oracle_functions():
+            cg.add(fn)
+        source = cg.generate(tmp + os.sep)
+        out = Path(tmp) / "nlp.so"
+        subprocess.run([cc, "-fPIC", "-shared", "-O0", source, "-o", str(out)], check=True,
+                       capture_output=True, timeout=600)
+        os.replace(out, lib)
+    _write_atomic(folder, digest, lambda t: Path(t).write_text(_sha256(lib)))
+    return lib
+
+
+def _use_compiled(folder: Path, key: dict[str, Any], nlp: Any) -> str | None:
+    """Attach the entry's compiled library to ``nlp`` (compiling it first when asked and
+    possible); a note when compiling failed."""
+    lib = compiled_library(folder, key)
+    cc = c_compiler() if lib is None else None
+    if cc is not None:
+        try:
+            lib = compile_nlp(folder, key, nlp, cc)
+        except (OSError, subprocess.SubprocessError) as exc:
+            err = getattr(exc, "stderr", None) or b""
+            detail = (err.decode(errors="replace").strip().splitlines() or [str(exc)])[-1]
+            return f"not compiled ({type(exc).__name__}: {detail})"
+    if lib is not None:
+        nlp.compiled = str(lib)
+        nlp._solvers = {}  # a solver derived before compiling is replaced by the library's
+    return None
+
+
 def cached_nlp(structure: dict[str, Any] | None, build: Callable[[], Any],
                restore: Callable[[list[ca.Function], dict[str, Any]], Any]) -> Any:
     """The NLP of ``structure`` loaded from the cache folder, else ``build()`` (then stored).
 
     ``structure``: JSON-able description of everything the NLP depends on (None: never cached,
     e.g. an NLP with an objective hook); ``build()`` builds it, ``restore(functions, meta)``
-    rebuilds it from a stored entry (``nlp.export()`` gives both).  The returned NLP has
-    ``build_info`` (``{"source": "cache" | "built", "seconds": ...}``, s; after a build also
-    ``save_seconds``) and ``cache_note`` (None,
-    or why the cache was not used).
+    rebuilds it from a stored entry (``nlp.export()`` gives both).  With
+    ``SLIPFIT_CACHE_COMPILE=1`` and a C compiler, the entry's IPOPT functions are also compiled
+    (once) and ``nlp.compiled`` names the library.  The returned NLP has ``build_info``
+    (``source``: ``"cache"`` or ``"built"``; ``seconds``; after a build ``save_seconds``, which
+    includes compiling; ``compiled``) and ``cache_note``: None, or why the cache was not used
+    (or the NLP not compiled).
     """
     folder = cache_dir() if structure is not None else None
     t0 = time.perf_counter()
@@ -208,22 +286,30 @@ def cached_nlp(structure: dict[str, Any] | None, build: Callable[[], Any],
         except (ValueError, KeyError, TypeError, IndexError) as exc:
             note = f"stored entry does not fit ({type(exc).__name__}: {exc})"
         else:
-            nlp.build_info = {"source": "cache", "seconds": time.perf_counter() - t0}
-            nlp.cache_note = None
+            compile_note = _use_compiled(folder, key, nlp)
+            nlp.build_info = {"source": "cache", "seconds": time.perf_counter() - t0,
+                              "compiled": nlp.compiled is not None}
+            nlp.cache_note = f"NLP cache: {compile_note}" if compile_note else None
             return nlp
     nlp = build()
     nlp.build_info = {"source": "built", "seconds": time.perf_counter() - t0}
-    if folder is not None:
-        t1 = time.perf_counter()
-        try:
-            functions, meta = nlp.export()
-            save(folder, key, functions, meta)
-        except OSError as exc:
-            where = exc.filename or folder
-            note = ((note + "; ") if note else "") + \
-                f"cannot write in {where} ({exc.strerror or exc})"
-        except ValueError:  # a layout JSON cannot hold: not stored, nothing wrong
-            pass
-        nlp.build_info["save_seconds"] = time.perf_counter() - t1
-    nlp.cache_note = (f"NLP cache not used ({note}): the NLP was built" if note else None)
+    nlp.cache_note = None
+    if folder is None:
+        return nlp
+    t1 = time.perf_counter()
+    compile_note = None
+    try:
+        functions, meta = nlp.export()
+        save(folder, key, functions, meta)
+    except OSError as exc:
+        where = exc.filename or folder
+        note = ((note + "; ") if note else "") + f"cannot write in {where} ({exc.strerror or exc})"
+    except ValueError:  # a layout JSON cannot hold: not stored, nothing wrong
+        pass
+    else:
+        compile_note = _use_compiled(folder, key, nlp)
+    nlp.build_info.update(save_seconds=time.perf_counter() - t1, compiled=nlp.compiled is not None)
+    notes = ([f"NLP cache not used ({note}): the NLP was built"] if note else []) + \
+        ([f"NLP cache: {compile_note}"] if compile_note else [])
+    nlp.cache_note = "; ".join(notes) or None
     return nlp

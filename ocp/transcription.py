@@ -641,9 +641,20 @@ class GaitNLP:
                              "ipopt.warm_start_mult_bound_push": 1e-12, "ipopt.mu_strategy": "monotone"})
             for k, v in (ipopt or {}).items():
                 opts[k if "." in k or k in ("print_time",) else f"ipopt.{k}"] = v
-            nlp = {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
+            nlp = self.compiled or {"x": self.x, "p": self.p, "f": self.f, "g": self.g}
             self._solvers[key] = ca.nlpsol("gait", "ipopt", nlp, opts)
         return self._solvers[key]
+
+    #: A shared library of this NLP's functions and derivatives compiled from CasADi's C code
+    #: (:func:`slipfit.ocp.nlpcache.compile_nlp`); when set, :meth:`solver` loads IPOPT's
+    #: functions from it instead of deriving them again.
+    compiled: str | None = None
+
+    def oracle_functions(self) -> list[ca.Function]:
+        """The functions IPOPT evaluates (the NLP ``nlp`` itself, objective, constraints and their
+        derivatives), as :func:`casadi.nlpsol` derives them: what a compiled library holds."""
+        s = self.solver()
+        return [s.oracle()] + [s.get_function(n) for n in s.get_function()]
 
     def parameter_vector(self, params, gait_value: float,
                          hook_values: dict[Hashable, Any] | None = None) -> np.ndarray:

@@ -27,6 +27,7 @@ def _register_helper(name: str) -> None:
 _NLP_CACHE_DIR = tempfile.mkdtemp(prefix="slipfit-test-nlp-cache-")
 os.environ["SLIPFIT_CACHE_DIR"] = _NLP_CACHE_DIR  # never the user's ~/.cache (subprocesses too)
 atexit.register(shutil.rmtree, _NLP_CACHE_DIR, True)
+os.environ.pop("SLIPFIT_CACHE_COMPILE", None)  # compiled NLPs only in the tests that ask for them
 
 for _helper in ("_slip_synth", "_fit_synth", "_lab_facts", "_indep_walker", "_cohort_subjects", "_coverage"):
     _register_helper(_helper)

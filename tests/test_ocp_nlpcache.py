@@ -3,6 +3,7 @@ gait as a freshly built one, in this process and in a new one; corrupt entries, 
 folder, another CasADi version and a disabled cache all fall back to building."""
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -139,3 +140,43 @@ def test_nlps_with_an_objective_hook_are_not_stored(cache):
     assert _entries(cache) == []
     plain = build_nlp(case, free, False, [4, 4, 4], SolveOptions())
     assert plain is not nlp and len(_entries(cache)) == 2
+
+
+def _plain_nlp(mesh):
+    case = GaitProblem(ALL_CASES["geyer_2006"]()).case
+    solve_mod._NLP_CACHE.clear()
+    return case, build_nlp(case, case.free_params(), False, mesh, SolveOptions())
+
+
+@pytest.mark.skipif(not any(shutil.which(c) for c in ("cc", "gcc")), reason="no C compiler")
+def test_a_compiled_entry_solves_as_the_expression_graph(cache, monkeypatch):
+    monkeypatch.setenv("SLIPFIT_CACHE_DIR", "off")
+    case, plain = _plain_nlp([2, 2, 2])
+    assert plain.compiled is None
+    monkeypatch.setenv("SLIPFIT_CACHE_DIR", str(cache.parent))
+    monkeypatch.setenv("SLIPFIT_CACHE_COMPILE", "1")
+    _, stored = _plain_nlp([2, 2, 2])  # built, stored, compiled
+    _, loaded = _plain_nlp([2, 2, 2])  # loaded with its library
+    assert stored.build_info["compiled"] and stored.build_info["source"] == "built"
+    assert loaded.build_info["compiled"] and loaded.build_info["source"] == "cache"
+    assert loaded.compiled and loaded.compiled.endswith(".so") and loaded.cache_note is None
+    p = plain.parameter_vector(case.params, case.gait_value)
+    x0 = np.clip(np.full(plain.lbx.size, 0.5), plain.lbx, plain.ubx)
+    sols = []
+    for nlp in (plain, loaded):
+        s = nlp.solver()
+        sol = s(x0=x0, p=p, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+        sols.append((s.stats()["return_status"], np.array(sol["x"]).ravel()))
+    assert sols[0][0] == sols[1][0]
+    np.testing.assert_allclose(sols[1][1], sols[0][1], rtol=0, atol=1e-7)
+
+
+def test_a_failing_compiler_is_a_note(cache, monkeypatch):
+    monkeypatch.setenv("SLIPFIT_CACHE_COMPILE", "1")
+    monkeypatch.setenv("CC", shutil.which("false") or "/bin/false")
+    _, nlp = _plain_nlp([2, 2, 2])
+    assert nlp.compiled is None and nlp.build_info["source"] == "built"
+    assert nlp.cache_note.startswith("NLP cache: not compiled")
+    assert len(_entries(cache)) == 2  # stored all the same
+    _, again = _plain_nlp([2, 2, 2])
+    assert again.build_info["source"] == "cache" and "not compiled" in again.cache_note
