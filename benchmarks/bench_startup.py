@@ -4,7 +4,9 @@ Run: ``python benchmarks/bench_startup.py [repeats]`` (default 3; medians are pr
 case (builtin:geyer_2006, a fixed COP; builtin:tan_3, an algebraic COP) and each repeat, with a new
 empty cache folder (``SLIPFIT_CACHE_DIR``): the ``slipfit solve`` command is run as a subprocess
 three times -- first (the NLP is built and stored), second (loaded), with ``SLIPFIT_CACHE_DIR=off``
--- and the wall times and the ratios second/first and off/first are printed.  Then a probe
+-- and the wall times and the ratios second/first and off/first are printed; then, in another
+empty folder with ``SLIPFIT_CACHE_COMPILE=1``, a run that compiles the NLP and ``repeats`` runs
+that load the compiled library.  Then a probe
 process (the same solve through the Python API, timed inside) splits a cold and a warm run into:
 import, NLP (load or build + store), IPOPT solver creation (``nlpsol``), initial-guess scan
 (``GaitProblem._walking_start``, the apex-height scan), IPOPT, and the rest (verification by
@@ -125,6 +127,7 @@ def main(repeats: int = 3) -> None:
     splits = {}
     for name in CASES:
         runs: dict[str, list[tuple[float, float]]] = {"first": [], "second": [], "off": []}
+        env0.pop("SLIPFIT_CACHE_COMPILE", None)
         for _ in range(repeats):
             with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:
                 env = {**env0, "SLIPFIT_CACHE_DIR": d}
@@ -135,15 +138,26 @@ def main(repeats: int = 3) -> None:
         with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:
             env = {**env0, "SLIPFIT_CACHE_DIR": d}
             splits[name] = [_probe(name, env), _probe(name, env)]
+        with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:
+            env = {**env0, "SLIPFIT_CACHE_DIR": d, "SLIPFIT_CACHE_COMPILE": "1"}
+            _probe(name, env)
+            splits[name].append(_probe(name, env))
+        with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:  # compiled (once)
+            env = {**env0, "SLIPFIT_CACHE_DIR": d, "SLIPFIT_CACHE_COMPILE": "1"}
+            argv = _command() + ["solve", f"builtin:{name}"]
+            compiling = _run(argv, env)
+            runs["compiled"] = [_run(argv, env) for _ in range(repeats)]
         m = {k: statistics.median(w for w, _ in v) for k, v in runs.items()}
         c = {k: statistics.median(u for _, u in v) for k, v in runs.items()}
         cols = " ".join(f"{m[k]:6.2f} ({c[k]:4.2f})" for k in ("first", "second", "off"))
-        print(f"{name:12s} {cols} {m['second'] / m['first']:13.2f} {m['off'] / m['first']:10.2f}")
-    print(f"\n{'split (probe)':16s} {'import':>6s} {'nlp':>6s} {'':6s} {'nlpsol':>6s} {'scan':>5s} "
+        print(f"{name:12s} {cols} {m['second'] / m['first']:13.2f} {m['off'] / m['first']:10.2f}"
+              f"   compiled {m['compiled']:.2f} ({c['compiled']:.2f}), "
+              f"{m['compiled'] / m['first']:.2f} of first; the compiling run {compiling[0]:.1f}")
+    print(f"\n{'split (probe), s':19s} {'import':>6s} {'nlp':>6s} {'':6s} {'nlpsol':>6s} {'scan':>5s} "
           f"{'ipopt':>6s} {'rest':>5s}  status")
-    for name, (cold, warm) in splits.items():
-        for label, s in (("cold", cold), ("warm", warm)):
-            print(f"{name[:10] + ' ' + label:16s} {s['import']:6.2f} {s['nlp']:6.2f} {s['source']:6s} "
+    for name, (cold, warm, compiled) in splits.items():
+        for label, s in (("cold", cold), ("warm", warm), ("compiled", compiled)):
+            print(f"{name[:10] + ' ' + label:19s} {s['import']:6.2f} {s['nlp']:6.2f} {s['source']:6s} "
                   f"{s['nlpsol']:6.2f} {s['scan']:5.2f} {s['ipopt']:6.2f} {s['rest']:5.2f}  {s['status']}")
 
 

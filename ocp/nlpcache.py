@@ -277,7 +277,12 @@ def cached_nlp(structure: dict[str, Any] | None, build: Callable[[], Any],
     t0 = time.perf_counter()
     note = None
     if folder is not None:
-        key = structure_key(structure)
+        try:
+            key = structure_key(structure)
+            entry_paths(folder, key)
+        except (TypeError, ValueError):  # a structure JSON cannot hold: never stored
+            folder = None
+    if folder is not None:
         try:
             functions, meta = load(folder, key)
             nlp = restore(functions, meta)

@@ -130,13 +130,12 @@ def build_nlp(case: Case, free: list[tuple[str, str]], gait_free: bool, mesh: li
            tuple(PARAM_SPECS))
     nlp = _NLP_CACHE.get(key)
     if nlp is None:
-        kw = dict(gait_quantity=case.gait_quantity, gait_free=gait_free, n_intervals=list(mesh),
-                  degree=opts.degree, scheme=opts.scheme, first_leg=first,
-                  regularisation=opts.regularisation)
+        kw = dict(gait_quantity=case.gait_quantity, gait_free=bool(gait_free),
+                  n_intervals=[int(n) for n in mesh], degree=int(opts.degree), scheme=opts.scheme,
+                  first_leg=first, regularisation=float(opts.regularisation))
         structure = None  # the disk cache (slipfit.ocp.nlpcache): NLPs without a hook, own laws
         if hook is None and nlpcache.storable(case.config):
-            structure = {"config": case.config.to_dict(), "free": [list(f) for f in free],
-                         **{k: (float(v) if k == "regularisation" else v) for k, v in kw.items()},
+            structure = {"config": case.config.to_dict(), "free": [list(f) for f in free], **kw,
                          "param_names": list(PARAM_SPECS)}
         nlp = nlpcache.cached_nlp(
             structure, lambda: GaitNLP(case.config, free, objective_hook=hook, **kw),
