@@ -13,25 +13,33 @@ import, NLP (load or build + store), IPOPT solver creation (``nlpsol``), initial
 re-simulation, outputs, case parsing).  Also printed: ``import slipfit.commands.solve`` and an
 empty interpreter (``python -c pass``).  No assertions on time.
 
-Measured (CasADi 3.8.2, 2 shared cores, ``python benchmarks/bench_startup.py 3``, medians, s):
+Measured (CasADi 3.8.2, IPOPT/MUMPS, gcc; 2 cores shared with other jobs, load average 5-6:
+wall times are inflated, the CPU times in brackets less so; ``bench_startup.py 3``, medians, s):
 
-    python -c pass 0.02; import slipfit.commands.solve 0.26 (was 1.7 before the lazy imports)
+    python -c pass 0.04; import slipfit.commands.solve 0.18 (1.6-1.7 before the lazy imports)
 
-    case        first  second   off  second/first  off/first
-    geyer_2006   0.94    0.78  0.83          0.83       0.88
-    tan_3        1.35    1.01  1.15          0.75       0.85
+    case          first        second        off          second/first  off/first
+    geyer_2006    0.70 (0.67)  0.63 (0.63)   0.67 (0.66)  0.90          0.96
+    tan_3         1.48 (0.93)  1.36 (0.86)   1.42 (0.92)  0.92          0.96
+    compiled (SLIPFIT_CACHE_COMPILE=1), later runs: geyer_2006 0.86 (0.57), tan_3 1.21 (0.78);
+    the run that compiles: 4.3 s and 8.9 s
 
-    split (probe)   import  nlp          nlpsol  scan  ipopt  rest
-    geyer cold      0.29    0.12 built   0.07    0.31  0.02   0.08
-    geyer warm      0.29    0.02 cache   0.07    0.31  0.02   0.08
-    tan_3 cold      0.29    0.21 built   0.12    0.55  0.02   0.10
-    tan_3 warm      0.29    0.02 cache   0.12    0.55  0.02   0.10
+    split (probe), s    import  nlp         nlpsol  scan  ipopt  rest
+    geyer_2006 cold     0.21    0.05 built  0.05    0.20  0.02   0.06
+    geyer_2006 warm     0.21    0.01 cache  0.05    0.21  0.02   0.06
+    geyer_2006 compiled 0.21    0.01 cache  0.00    0.20  0.02   0.06
+    tan_3 cold          0.31    0.14 built  0.12    0.67  0.03   0.13
+    tan_3 warm          0.31    0.02 cache  0.11    0.68  0.02   0.13
+    tan_3 compiled      0.31    0.03 cache  0.01    0.65  0.02   0.12
 
-So the cache turns the NLP build (0.1-0.2 s, plus storing) into a 0.02 s load; the IPOPT solver is
-still created in every process (0.07-0.12 s: CasADi derives the Hessian and Jacobian again).  A
-second run is not yet <= 0.5 s because the initial guess's apex-height scan (0.3-0.55 s) is
-still in the solve (the lead is removing it); without it a warm geyer_2006 run is about
-0.02 + 0.29 + 0.02 + 0.07 + 0.02 + 0.08 ~ 0.5 s.
+("nlp" of a cold run includes storing the entry.)  The cache turns the NLP transcription
+(0.05-0.14 s) into a 0.01-0.03 s load; the IPOPT solver is still created in every process
+(0.05-0.12 s: CasADi derives the Hessian and Jacobian again) unless the entry is compiled.  A
+second run is not yet <= 0.5 s because the initial guess's apex-height scan (0.2-0.7 s here) is
+still in the solve (the lead is removing it); without it a warm geyer_2006 run is about 0.04 +
+0.21 + 0.01 + 0.05 + 0.02 + 0.06 = 0.39 s of the probe's figures (0.34 s compiled), tan_3 about
+0.6 s (0.5 s compiled).  "rest" is mostly the re-simulation and the CASE's JSON-schema
+validation (importing jsonschema: 0.04-0.1 s).
 """
 from __future__ import annotations
 
