@@ -24,7 +24,9 @@ evaluates (CasADi's code generation) is compiled once with the C compiler (``$CC
 library in 1-2 ms instead of deriving it again (0.06-0.2 s).  Compiling takes 3-5 s (``-O0``),
 which is why it is not the default; no compiler, or a failing one, is a note, never an error.  A folder that cannot be written, or a corrupt or
 incompatible entry, is never an error: the NLP is built, and :func:`cached_nlp` records why the
-cache was not used (``nlp.cache_note``, which the solve adds to the result's notes).
+cache was not used (``nlp.cache_note``, which the solve adds to the result's notes).  Above
+:data:`MAX_BYTES` the least recently used entries are removed when one is stored; the folder can
+be deleted at any time.
 """
 from __future__ import annotations
 
@@ -45,6 +47,10 @@ import casadi as ca
 
 #: Version of the entry format (part of the key).
 FORMAT = 1
+
+#: Size of the cache folder above which the least recently used entries are removed (bytes;
+#: an entry of builtin:geyer_2006 on its automatic mesh is 1 MB, 3 MB with its library).
+MAX_BYTES = 512 * 2**20
 
 #: Values of ``SLIPFIT_CACHE_DIR`` that disable the cache.
 OFF_VALUES = ("off", "none", "no", "false", "0")
@@ -163,7 +169,45 @@ def load(folder: Path, key: dict[str, Any]) -> tuple[list[ca.Function], dict[str
                         f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
     if not isinstance(functions, list):
         functions = [functions]
+    try:
+        os.utime(meta_path)  # last use, for pruning
+    except OSError:
+        pass
     return functions, meta
+
+
+def prune(folder: Path, max_bytes: int = MAX_BYTES) -> list[str]:
+    """Remove the least recently used entries (by their record's time) until the folder holds at
+    most ``max_bytes``; returns the removed entries' names.  Files that vanish or cannot be
+    removed (another process) are skipped."""
+    entries: dict[str, list[Path]] = {}
+    for p in folder.glob("nlp-*"):
+        entries.setdefault(p.name.split(".", 1)[0], []).append(p)
+
+    def stat(p: Path) -> tuple[float, int]:
+        try:
+            st = p.stat()
+            return st.st_mtime, st.st_size
+        except OSError:
+            return 0.0, 0
+
+    sized = []
+    for name, files in entries.items():
+        used = max((stat(p)[0] for p in files if p.suffix == ".json"), default=0.0)
+        sized.append((used, name, files, sum(stat(p)[1] for p in files)))
+    total = sum(e[3] for e in sized)
+    removed = []
+    for used, name, files, size in sorted(sized):
+        if total <= max_bytes:
+            break
+        for p in sorted(files, key=lambda p: p.suffix != ".json"):  # the record first
+            try:
+                p.unlink()
+            except OSError:
+                pass
+        total -= size
+        removed.append(name)
+    return removed
 
 
 def _write_atomic(folder: Path, target: Path, write: Callable[[str], None]) -> None:
@@ -194,6 +238,7 @@ def save(folder: Path, key: dict[str, Any], functions: list[ca.Function], meta: 
     _write_atomic(folder, fn_path, write_functions)
     doc = {"key": key, "casadi_sha256": _sha256(fn_path), "meta": meta}
     _write_atomic(folder, meta_path, lambda tmp: Path(tmp).write_text(json.dumps(doc), encoding="utf-8"))
+    prune(folder)
 
 
 def c_compiler() -> str | None:

@@ -3,6 +3,7 @@ gait as a freshly built one, in this process and in a new one; corrupt entries, 
 folder, another CasADi version and a disabled cache all fall back to building."""
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -180,3 +181,21 @@ def test_a_failing_compiler_is_a_note(cache, monkeypatch):
     assert len(_entries(cache)) == 2  # stored all the same
     _, again = _plain_nlp([2, 2, 2])
     assert again.build_info["source"] == "cache" and "not compiled" in again.cache_note
+
+
+def test_pruning_removes_the_least_recently_used_entries(cache):
+    for mesh in ([2, 2, 2], [3, 3, 3], [4, 4, 4]):
+        _plain_nlp(mesh)
+    assert len(_entries(cache)) == 6
+    for k, record in enumerate(sorted(cache.glob("nlp-*.json"))):
+        os.utime(record, (1e9 + k, 1e9 + k))  # long unused, in a known order
+    _plain_nlp([2, 2, 2])  # loaded: now the most recently used
+    used = {p.stem: p.stat().st_mtime for p in cache.glob("nlp-*.json")}
+    recent = max(used, key=used.get)
+    assert used[recent] > 1e9 + 10
+    sizes = sum(p.stat().st_size for p in cache.glob("nlp-*"))
+    removed = nlpcache.prune(cache, max_bytes=sizes // 2)
+    oldest_first = sorted((t, n) for n, t in used.items())
+    assert removed == [n for _, n in oldest_first[:len(removed)]] and recent not in removed
+    assert sum(p.stat().st_size for p in cache.glob("nlp-*")) <= sizes // 2
+    assert _plain_nlp([2, 2, 2])[1].build_info["source"] == "cache"
