@@ -70,7 +70,10 @@ def cache_dir() -> Path | None:
             return None
         return Path(env).expanduser() / "nlp"
     xdg = os.environ.get("XDG_CACHE_HOME", "").strip()
-    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    try:
+        base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    except RuntimeError:  # no home folder to be found: no cache
+        return None
     return base / "slipfit" / "nlp"
 
 
