@@ -15,18 +15,18 @@ and slipfit versions, and of a fingerprint of the source of :mod:`slipfit.models
 and NLPs of laws defined outside slipfit (a user's law under a registered name could change
 between processes) are never stored.
 
-Folder: ``$SLIPFIT_CACHE_DIR``, else ``$XDG_CACHE_HOME/slipfit``, else ``~/.cache/slipfit``;
-``SLIPFIT_CACHE_DIR=off`` disables the cache.
-
-Compiled entries (``SLIPFIT_CACHE_COMPILE=1``, opt-in): the C code of the functions IPOPT
-evaluates (CasADi's code generation) is compiled once with the C compiler (``$CC``, ``cc`` or
-``gcc``) into ``nlp-<hash>.so`` beside the entry; later processes create the solver from the
-library in 1-2 ms instead of deriving it again (0.06-0.2 s).  Compiling takes 3-5 s (``-O0``),
-which is why it is not the default; no compiler, or a failing one, is a note, never an error.  A folder that cannot be written, or a corrupt or
+Folder (its ``nlp/`` subfolder): ``$SLIPFIT_CACHE_DIR``, else ``$XDG_CACHE_HOME/slipfit``, else
+``~/.cache/slipfit``; ``SLIPFIT_CACHE_DIR=off`` disables the cache.  A folder that cannot be written, or a corrupt or
 incompatible entry, is never an error: the NLP is built, and :func:`cached_nlp` records why the
 cache was not used (``nlp.cache_note``, which the solve adds to the result's notes).  Above
 :data:`MAX_BYTES` the least recently used entries are removed when one is stored; the folder can
 be deleted at any time.
+
+Compiled entries (``SLIPFIT_CACHE_COMPILE=1``, opt-in): the C code of the functions IPOPT
+evaluates (CasADi's code generation) is compiled once with the C compiler (``$CC``, ``cc`` or
+``gcc``) into ``nlp-<hash>.so`` beside the entry; later processes create the solver from the
+library in 1-2 ms instead of deriving it again (0.05-0.2 s).  Compiling takes 3-9 s (``-O0``),
+which is why it is not the default; no compiler, or a failing one, is a note, never an error.
 """
 from __future__ import annotations
 
