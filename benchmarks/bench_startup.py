@@ -13,33 +13,35 @@ import, NLP (load or build + store), IPOPT solver creation (``nlpsol``), initial
 re-simulation, outputs, case parsing).  Also printed: ``import slipfit.commands.solve`` and an
 empty interpreter (``python -c pass``).  No assertions on time.
 
-Measured (CasADi 3.8.2, IPOPT/MUMPS, gcc; 2 cores shared with other jobs, load average 5-6:
-wall times are inflated, the CPU times in brackets less so; ``bench_startup.py 3``, medians, s):
+Measured (CasADi 3.8.2, IPOPT/MUMPS, gcc; 2 cores shared with other jobs, load average 5: wall
+times are inflated, the CPU times in brackets less so; with .pyc files, i.e. run with
+PYTHONDONTWRITEBYTECODE unset; ``bench_startup.py 3``, medians, s):
 
-    python -c pass 0.04; import slipfit.commands.solve 0.18 (1.6-1.7 before the lazy imports)
+    python -c pass 0.03; import slipfit.commands.solve 0.19 (1.6-1.7 before the lazy imports)
 
     case          first        second        off          second/first  off/first
-    geyer_2006    0.70 (0.67)  0.63 (0.63)   0.67 (0.66)  0.90          0.96
-    tan_3         1.48 (0.93)  1.36 (0.86)   1.42 (0.92)  0.92          0.96
-    compiled (SLIPFIT_CACHE_COMPILE=1), later runs: geyer_2006 0.86 (0.57), tan_3 1.21 (0.78);
-    the run that compiles: 4.3 s and 8.9 s
+    geyer_2006    0.94 (0.62)  0.86 (0.57)   0.92 (0.61)  0.91          0.98
+    tan_3         1.32 (0.88)  1.24 (0.84)   1.30 (0.86)  0.94          0.99
+    compiled (SLIPFIT_CACHE_COMPILE=1), later runs: geyer_2006 0.81 (0.53), tan_3 1.12 (0.73);
+    the run that compiles: 5.8 s and 8.2 s
 
     split (probe), s    import  nlp         nlpsol  scan  ipopt  rest
-    geyer_2006 cold     0.21    0.05 built  0.05    0.20  0.02   0.06
-    geyer_2006 warm     0.21    0.01 cache  0.05    0.21  0.02   0.06
-    geyer_2006 compiled 0.21    0.01 cache  0.00    0.20  0.02   0.06
-    tan_3 cold          0.31    0.14 built  0.12    0.67  0.03   0.13
-    tan_3 warm          0.31    0.02 cache  0.11    0.68  0.02   0.13
-    tan_3 compiled      0.31    0.03 cache  0.01    0.65  0.02   0.12
+    geyer_2006 cold     0.22    0.08 built  0.08    0.33  0.03   0.09
+    geyer_2006 warm     0.23    0.02 cache  0.08    0.33  0.03   0.09
+    geyer_2006 compiled 0.22    0.02 cache  0.00    0.32  0.03   0.09
+    tan_3 cold          0.22    0.12 built  0.11    0.62  0.02   0.12
+    tan_3 warm          0.22    0.03 cache  0.12    0.62  0.02   0.12
+    tan_3 compiled      0.22    0.03 cache  0.00    0.62  0.02   0.12
 
-("nlp" of a cold run includes storing the entry.)  The cache turns the NLP transcription
-(0.05-0.14 s) into a 0.01-0.03 s load; the IPOPT solver is still created in every process
-(0.05-0.12 s: CasADi derives the Hessian and Jacobian again) unless the entry is compiled.  A
-second run is not yet <= 0.5 s because the initial guess's apex-height scan (0.2-0.7 s here) is
-still in the solve (the lead is removing it); without it a warm geyer_2006 run is about 0.04 +
-0.21 + 0.01 + 0.05 + 0.02 + 0.06 = 0.39 s of the probe's figures (0.34 s compiled), tan_3 about
-0.6 s (0.5 s compiled).  "rest" is mostly the re-simulation and the CASE's JSON-schema
-validation (importing jsonschema: 0.04-0.1 s).
+(With PYTHONDONTWRITEBYTECODE=1, as in this sandbox, each run is ~0.1 s longer: slipfit's sources
+are compiled in every process.)  "nlp" of a cold run includes storing the entry.  The cache turns
+the NLP transcription (0.05-0.1 s) into a 0.02-0.03 s load; the IPOPT solver is still created in
+every process (0.08-0.12 s: CasADi derives the Hessian and Jacobian again) unless the entry is
+compiled.  A second run is not yet <= 0.5 s because the initial guess's apex-height scan
+(0.3-0.6 s here) is still in the solve (the lead is removing it); without it a warm geyer_2006
+run is about 0.03 + 0.23 + 0.02 + 0.08 + 0.03 + 0.09 = 0.48 s of the probe's figures (0.40 s
+compiled), tan_3 about 0.54 s (0.42 s compiled), on this loaded machine.  "rest" is mostly the
+re-simulation and the CASE's JSON-schema validation (importing jsonschema: 0.04-0.09 s).
 """
 from __future__ import annotations
 
@@ -129,6 +131,9 @@ def main(repeats: int = 3) -> None:
                                    "print(time.perf_counter() - t)"], capture_output=True, text=True,
                              check=True).stdout) for _ in range(repeats))
     print(f"python -c pass {empty:.3f} s; import slipfit.commands.solve {imp:.3f} s (in-process)")
+    if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        print("note: PYTHONDONTWRITEBYTECODE is set: without .pyc files every process compiles "
+              "slipfit's sources again (about 0.1 s of each run)")
     print("\nwall time, s (CPU time user + system in brackets: the machine may be shared)")
     print(f"{'case':12s} {'first':>13s} {'second':>13s} {'off':>13s} {'second/first':>13s} "
           f"{'off/first':>10s}")
