@@ -28,7 +28,6 @@ from typing import Any, Callable, Protocol
 
 import casadi as ca
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from .units import ND_UNITS, SI_UNITS, Scale
 
@@ -232,6 +231,8 @@ def _refined_extreme(phases: list, leg: str | None, what: str, t0: float, t1: fl
     ph, k, m = arg
     lo, hi = ph.t[max(k - 1, m[0])], ph.t[min(k + 1, m[-1])]
     if hi > lo:
+        from scipy.optimize import minimize_scalar  # here: a CLI that computes no output skips its import
+
         k_leg = ph.legs.index(leg) if leg is not None else 0
 
         def f(t: float) -> float:

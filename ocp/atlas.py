@@ -23,8 +23,8 @@ JSON, one per structure, ``<cop>-<touchdown>-<sym|asym>.json``::
 The first leg is the apex leg of the stored gait (the case's ``apex.leg`` or first leg when
 used).  The package's own files are in ``slipfit/ocp/atlas_data`` (built by
 ``tools/build_atlas.py`` from the built-in laws); a user's own gaits are read from
-``$SLIPFIT_ATLAS_DIR`` (or the ``atlas`` folder of the slipfit cache directory,
-``$SLIPFIT_CACHE_DIR`` / ``$XDG_CACHE_HOME/slipfit`` / ``~/.cache/slipfit``) and added with
+``$SLIPFIT_ATLAS_DIR`` (or the ``atlas`` folder of slipfit's cache folder,
+:func:`slipfit.ocp.nlpcache.cache_root`) and added with
 :func:`add_results`.  Non-dimensional units throughout (SPEC section 1).
 """
 from __future__ import annotations
@@ -46,7 +46,11 @@ from slipfit.models.params import PARAM_SPECS, ModelConfig, Params
 from slipfit.models.paramspec import SPRING_PARAMS
 from slipfit.models.simulate import apex_energy_vx
 
+from .nlpcache import OFF_VALUES, cache_root
+
 PACKAGE_DIR = Path(__file__).with_name("atlas_data")
+#: The environment variable naming the user's atlas folder (``off``: none).
+ENV_VAR = "SLIPFIT_ATLAS_DIR"
 #: Atlas gaits tried (nearest first) before the apex-height scan.
 N_TRY = 3
 #: Scale of the gait quantity in the distance (non-dimensional speed or energy).
@@ -66,15 +70,13 @@ def law_names(config: ModelConfig) -> tuple[str, ...]:
 
 
 def user_dir() -> Path | None:
-    """The user's own atlas folder (may not exist), or None when the cache is turned off."""
-    env = os.environ.get("SLIPFIT_ATLAS_DIR")
+    """The user's own atlas folder (may not exist): ``$SLIPFIT_ATLAS_DIR``, else the ``atlas``
+    folder of slipfit's cache (:func:`slipfit.ocp.nlpcache.cache_root`); None when turned off."""
+    env = os.environ.get(ENV_VAR, "").strip()
     if env:
-        return None if env.lower() == "off" else Path(env)
-    cache = os.environ.get("SLIPFIT_CACHE_DIR")
-    if cache:
-        return None if cache.lower() == "off" else Path(cache) / "atlas"
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "slipfit" / "atlas"
+        return None if env.lower() in OFF_VALUES else Path(env).expanduser()
+    root = cache_root()
+    return None if root is None else root / "atlas"
 
 
 @dataclass(frozen=True)

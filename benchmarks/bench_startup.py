@@ -1,0 +1,178 @@
+"""Start-up of ``slipfit solve`` in fresh processes: cold NLP cache, warm cache, cache disabled.
+
+Run: ``python benchmarks/bench_startup.py [repeats]`` (default 3; medians are printed).  For each
+case (builtin:geyer_2006, a fixed COP; builtin:tan_3, an algebraic COP) and each repeat, with a new
+empty cache folder (``SLIPFIT_CACHE_DIR``): the ``slipfit solve`` command is run as a subprocess
+three times -- first (the NLP is built and stored), second (loaded), with ``SLIPFIT_CACHE_DIR=off``
+-- and the wall times and the ratios second/first and off/first are printed; then, in another
+empty folder with ``SLIPFIT_CACHE_COMPILE=1``, a run that compiles the NLP and ``repeats`` runs
+that load the compiled library.  Then a probe
+process (the same solve through the Python API, timed inside) splits a cold and a warm run into:
+import, NLP (load or build + store), IPOPT solver creation (``nlpsol``), initial-guess scan
+(``GaitProblem._walking_start``, the apex-height scan), IPOPT, and the rest (verification by
+re-simulation, outputs, case parsing).  Also printed: ``import slipfit.commands.solve`` and an
+empty interpreter (``python -c pass``).  No assertions on time.
+
+Measured (CasADi 3.8.2, IPOPT/MUMPS, gcc; 2 cores shared with other jobs, load average 5: wall
+times are inflated, the CPU times in brackets less so; with .pyc files, i.e. run with
+PYTHONDONTWRITEBYTECODE unset; ``bench_startup.py 3``, medians, s):
+
+    python -c pass 0.03; import slipfit.commands.solve 0.19 (1.6-1.7 before the lazy imports)
+
+    case          first        second        off          second/first  off/first
+    geyer_2006    0.94 (0.62)  0.86 (0.57)   0.92 (0.61)  0.91          0.98
+    tan_3         1.32 (0.88)  1.24 (0.84)   1.30 (0.86)  0.94          0.99
+    compiled (SLIPFIT_CACHE_COMPILE=1), later runs: geyer_2006 0.81 (0.53), tan_3 1.12 (0.73);
+    the run that compiles: 5.8 s and 8.2 s
+
+    split (probe), s    import  nlp         nlpsol  scan  ipopt  rest
+    geyer_2006 cold     0.22    0.08 built  0.08    0.33  0.03   0.09
+    geyer_2006 warm     0.23    0.02 cache  0.08    0.33  0.03   0.09
+    geyer_2006 compiled 0.22    0.02 cache  0.00    0.32  0.03   0.09
+    tan_3 cold          0.22    0.12 built  0.11    0.62  0.02   0.12
+    tan_3 warm          0.22    0.03 cache  0.12    0.62  0.02   0.12
+    tan_3 compiled      0.22    0.03 cache  0.00    0.62  0.02   0.12
+
+(With PYTHONDONTWRITEBYTECODE=1, as in this sandbox, each run is ~0.1 s longer: slipfit's sources
+are compiled in every process.)  "nlp" of a cold run includes storing the entry.  The cache turns
+the NLP transcription (0.05-0.1 s) into a 0.02-0.03 s load; the IPOPT solver is still created in
+every process (0.08-0.12 s: CasADi derives the Hessian and Jacobian again) unless the entry is
+compiled.  A second run is not yet <= 0.5 s because the initial guess's apex-height scan
+(0.3-0.6 s here) is still in the solve (the lead is removing it); without it a warm geyer_2006
+run is about 0.03 + 0.23 + 0.02 + 0.08 + 0.03 + 0.09 = 0.48 s of the probe's figures (0.40 s
+compiled), tan_3 about 0.54 s (0.42 s compiled), on this loaded machine.  "rest" is mostly the
+re-simulation and the CASE's JSON-schema validation (importing jsonschema: 0.04-0.09 s).
+"""
+from __future__ import annotations
+
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+CASES = ("geyer_2006", "tan_3")
+
+PROBE = textwrap.dedent("""
+    import json, sys, time
+    t0 = time.perf_counter()
+    import slipfit.commands.solve
+    from slipfit.ocp import solve as S
+    from slipfit.ocp.cases import ALL_CASES
+    t_import = time.perf_counter() - t0
+    spent = {"nlpsol": 0.0, "scan": 0.0}
+    solver, walking_start = S.GaitNLP.solver, S.GaitProblem._walking_start
+
+    def timed_solver(self, *a, **k):
+        t = time.perf_counter()
+        try:
+            return solver(self, *a, **k)
+        finally:
+            spent["nlpsol"] += time.perf_counter() - t
+
+    def timed_start(self, *a, **k):
+        t = time.perf_counter()
+        try:
+            return walking_start(self, *a, **k)
+        finally:
+            spent["scan"] += time.perf_counter() - t
+
+    S.GaitNLP.solver, S.GaitProblem._walking_start = timed_solver, timed_start
+    t1 = time.perf_counter()
+    res = S.GaitProblem(ALL_CASES[sys.argv[1]]()).solve()
+    total = time.perf_counter() - t1
+    info = res.nlp.build_info
+    nlp_s = info["seconds"] + info.get("save_seconds", 0.0)
+    print(json.dumps({"import": t_import, "nlp": nlp_s, "source": info["source"],
+                      "nlpsol": spent["nlpsol"], "scan": spent["scan"],
+                      "ipopt": res.ipopt_wall_s, "status": str(res.status),
+                      "rest": total - nlp_s - spent["nlpsol"] - spent["scan"] - res.ipopt_wall_s}))
+""")
+
+
+def _command() -> list[str]:
+    script = Path(sys.executable).with_name("slipfit")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "slipfit"]
+
+
+def _run(argv: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall time and CPU time (user + system) of the subprocess ``argv``, s."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    out = subprocess.run(argv, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if out.returncode != 0:
+        raise RuntimeError(f"{' '.join(argv)} exited {out.returncode}: {out.stderr.strip()[-400:]}")
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+
+
+def _wall(argv: list[str], env: dict[str, str]) -> float:
+    return _run(argv, env)[0]
+
+
+def _probe(name: str, env: dict[str, str]) -> dict:
+    out = subprocess.run([sys.executable, "-c", PROBE, name], env=env, capture_output=True,
+                         text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(repeats: int = 3) -> None:
+    env0 = dict(os.environ)
+    py = [sys.executable, "-c"]
+    empty = statistics.median(_wall(py + ["pass"], env0) for _ in range(repeats))
+    imp = statistics.median(
+        float(subprocess.run(py + ["import time; t = time.perf_counter(); import slipfit.commands.solve; "
+                                   "print(time.perf_counter() - t)"], capture_output=True, text=True,
+                             check=True).stdout) for _ in range(repeats))
+    print(f"python -c pass {empty:.3f} s; import slipfit.commands.solve {imp:.3f} s (in-process)")
+    if os.environ.get("PYTHONDONTWRITEBYTECODE"):
+        print("note: PYTHONDONTWRITEBYTECODE is set: without .pyc files every process compiles "
+              "slipfit's sources again (about 0.1 s of each run)")
+    print("\nwall time, s (CPU time user + system in brackets: the machine may be shared)")
+    print(f"{'case':12s} {'first':>13s} {'second':>13s} {'off':>13s} {'second/first':>13s} "
+          f"{'off/first':>10s}")
+    splits = {}
+    for name in CASES:
+        runs: dict[str, list[tuple[float, float]]] = {"first": [], "second": [], "off": []}
+        env0.pop("SLIPFIT_CACHE_COMPILE", None)
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:
+                env = {**env0, "SLIPFIT_CACHE_DIR": d}
+                argv = _command() + ["solve", f"builtin:{name}"]
+                runs["first"].append(_run(argv, env))
+                runs["second"].append(_run(argv, env))
+                runs["off"].append(_run(argv, {**env0, "SLIPFIT_CACHE_DIR": "off"}))
+        with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:
+            env = {**env0, "SLIPFIT_CACHE_DIR": d}
+            splits[name] = [_probe(name, env), _probe(name, env)]
+        with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:
+            env = {**env0, "SLIPFIT_CACHE_DIR": d, "SLIPFIT_CACHE_COMPILE": "1"}
+            _probe(name, env)
+            splits[name].append(_probe(name, env))
+        with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:  # compiled (once)
+            env = {**env0, "SLIPFIT_CACHE_DIR": d, "SLIPFIT_CACHE_COMPILE": "1"}
+            argv = _command() + ["solve", f"builtin:{name}"]
+            compiling = _run(argv, env)
+            runs["compiled"] = [_run(argv, env) for _ in range(repeats)]
+        m = {k: statistics.median(w for w, _ in v) for k, v in runs.items()}
+        c = {k: statistics.median(u for _, u in v) for k, v in runs.items()}
+        cols = " ".join(f"{m[k]:6.2f} ({c[k]:4.2f})" for k in ("first", "second", "off"))
+        print(f"{name:12s} {cols} {m['second'] / m['first']:13.2f} {m['off'] / m['first']:10.2f}"
+              f"   compiled {m['compiled']:.2f} ({c['compiled']:.2f}), "
+              f"{m['compiled'] / m['first']:.2f} of first; the compiling run {compiling[0]:.1f}")
+    print(f"\n{'split (probe), s':19s} {'import':>6s} {'nlp':>6s} {'':6s} {'nlpsol':>6s} {'scan':>5s} "
+          f"{'ipopt':>6s} {'rest':>5s}  status")
+    for name, (cold, warm, compiled) in splits.items():
+        for label, s in (("cold", cold), ("warm", warm), ("compiled", compiled)):
+            print(f"{name[:10] + ' ' + label:19s} {s['import']:6.2f} {s['nlp']:6.2f} {s['source']:6s} "
+                  f"{s['nlpsol']:6.2f} {s['scan']:5.2f} {s['ipopt']:6.2f} {s['rest']:5.2f}  {s['status']}")
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3)
