@@ -46,15 +46,16 @@ def march(problem, start, p0: Params, p1: Params, g0: float, g1: float,
 
 
 def homotopy_solve(problem, params: Params, gait_value: float,
-                   hook_values: dict[str, Any] | None = None):
-    """Solve at an easier parameter set of the same laws, then continue to ``params``."""
+                   hook_values: dict[str, Any] | None = None, use_atlas: bool = True):
+    """Solve at an easier parameter set of the same laws, then continue to ``params``
+    (``use_atlas``: the easier gait's cold start, see :meth:`GaitProblem.solve`)."""
     easy = easy_values(problem.case.config)
     upd = {n: {l: v for l in params.legs} for n, v in easy.items()
            if any(params.values[n][l] != v for l in params.legs)}
     if not upd:
         return None
     p0 = params.replace(upd)
-    start = problem.solve_once(p0, gait_value, hook_values=hook_values)
+    start = problem.solve_once(p0, gait_value, hook_values=hook_values, use_atlas=use_atlas)
     if not start.solved:
         return None
     res = march(problem, start, p0, params, gait_value, gait_value, hook_values)

@@ -339,7 +339,7 @@ class GaitProblem:
               warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
               guess_gait: Gait | None = None, warm_duals: bool = True,
               homotopy: bool = True, ipopt: Mapping[str, Any] | None = None,
-              refinements: int | None = None) -> GaitResult:
+              refinements: int | None = None, use_atlas: bool = True) -> GaitResult:
         """Solve for ``params`` (default: the case's) and ``gait_value``.
 
         ``warm``: start from that result (primal and, with ``warm_duals``, dual values and IPOPT's
@@ -349,10 +349,12 @@ class GaitProblem:
         solve only (on top of the problem's), e.g. a tighter ``max_wall_time``.  ``refinements``:
         mesh doublings allowed for this solve (default: the options' ``max_refinements``; 0 for
         an exploratory solve whose result is only a warm start, see :meth:`converged`).
+        ``use_atlas``: a cold start from the nearest atlas gait (:mod:`slipfit.ocp.atlas`), the
+        apex-height scan if that fails; False: the scan only.
         """
         res = self.solve_once(params, gait_value, warm=warm, hook_values=hook_values,
                           guess_gait=guess_gait, warm_duals=warm_duals, ipopt=ipopt,
-                          refinements=refinements)
+                          refinements=refinements, use_atlas=use_atlas)
         if not res.solved and res.guess == "atlas":
             # the atlas start did not lead to a verified gait: the apex-height scan's start
             scan = self.solve_once(params, gait_value, hook_values=hook_values, ipopt=ipopt,
@@ -365,7 +367,8 @@ class GaitProblem:
         if res.solved or warm is not None or not homotopy:
             return _with_cache_note(res)
         alt = homotopy_solve(self, params or self.case.params,
-                             self.case.gait_value if gait_value is None else gait_value, hook_values)
+                             self.case.gait_value if gait_value is None else gait_value, hook_values,
+                             use_atlas=use_atlas)
         if alt is not None and alt.solved:
             alt.notes.append(f"direct solve: {res.status} ({res.message}); solved by homotopy")
             alt.wall_s += res.wall_s

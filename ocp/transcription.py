@@ -634,13 +634,7 @@ class GaitNLP:
                     # the solution inside the variables' own bounds (IPOPT relaxes them by
                     # bound_relax_factor 1e-8): a fitted d of the tan law came back as
                     # 0.35 + 1e-10 and its CASE was refused by the parameter's range
-                    "ipopt.honor_original_bounds": "yes",
-                    # MUMPS' permuting scaling (a weighted matching, recomputed at every
-                    # factorisation) off: on these KKT systems it cost time and iterations
-                    # (builtin:asymmetric_omega2 from its cold start: 18 instead of 28 IPOPT
-                    # iterations; a warm start from its own solution still takes 1; issue #16).
-                    # Turning MUMPS' scaling off too cost iterations (37) and warm starts (3).
-                    "ipopt.mumps_permuting_scaling": 0}
+                    "ipopt.honor_original_bounds": "yes"}
             if warm:
                 opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-9,
                              "ipopt.warm_start_bound_push": 1e-12, "ipopt.warm_start_slack_bound_push": 1e-12,

@@ -32,7 +32,7 @@ from scipy.stats import qmc
 from slipfit.models.params import Params
 from slipfit.models.status import Status
 
-from .options import SEEDED_START_IPOPT, SolveLog
+from .options import FIT_USE_ATLAS, SEEDED_START_IPOPT, SolveLog
 from .startgait import first_start, next_gait_value
 
 LOG_UNIFORM = ("k",)
@@ -200,7 +200,7 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
     if r is None or (not r.solved and fallback):
         used_fallback = base is not None
         r = log.solve(problem, "guess-scan fallback" if used_fallback else "from the guess scan",
-                      params, gv, hook_values=hv)
+                      params, gv, hook_values=hv, use_atlas=FIT_USE_ATLAS)
         iters += r.iterations
         if not r.solved:
             reasons.append(f"{'guess-scan fallback' if used_fallback else 'from the guess scan'}: "

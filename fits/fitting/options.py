@@ -106,6 +106,15 @@ FIT_SOLVE_DEFAULTS: dict[str, Any] = {"regularisation": FIT_REGULARISATION, "min
                                       "ipopt": {"max_iter": 250, "max_cpu_time": 15.0, "tol": 1e-6,
                                                 "mumps_pivot_order": 0}}
 
+#: Cold starts of a fit (its template gait, a start from the guess scan) from the gait atlas
+#: (:mod:`slipfit.ocp.atlas`)?  No: a fit's path starts where it started before the atlas, so
+#: its results do not move (issue #16: "the same results table as before").  Measured with the
+#: atlas start: the independent walker's asymmetric omega2 subject stopped at objective 7e-5,
+#: k.MP 0.6 % off, where the scan's template leads to 2e-13 and the truth (a fit in a flat
+#: valley lands where its start leads; issue #12).  The template is cached per process, so the
+#: scan costs one solve per law and speed.
+FIT_USE_ATLAS = False
+
 #: IPOPT caps of a continuation step: a warm-started small step converges in a few dozen
 #: iterations; one that does not is halved rather than ground out.  The iteration cap is the
 #: one that acts (deterministic); the CPU-time cap, 2-3x what the iterations cost at 24
