@@ -217,6 +217,8 @@ class PhaseEvaluator:
 # --------------------------------------------------------------------------------------------
 
 N_UNIFORM = 200
+#: Attributes of :class:`Phase` computed on first use for the ``rk`` method.
+LAZY_FIELDS = ("t", "com", "cop", "cop_speed", "fx", "fy", "length", "residual", "energy")
 """Uniform samples per phase added to the solver's own steps in the dense trajectories."""
 
 
@@ -263,6 +265,28 @@ class Phase:
     _ev: Any = field(default=None, repr=False)
     _dense: Any = field(default=None, repr=False)
 
+    def __getattr__(self, name: str) -> Any:
+        # the recorded samples of an ``rk`` phase are computed on first use (LAZY_FIELDS): a
+        # gait that is only checked (events, apexes, periodicity) never pays for them
+        if name in LAZY_FIELDS:
+            fill = self.__dict__.get("_fill")
+            if fill is not None:
+                self.__dict__["_fill"] = None
+                fill(self)
+                return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """(start, end) time of the phase, without computing its samples."""
+        s = self.__dict__.get("_span")
+        return s if s is not None else (float(self.t[0]), float(self.t[-1]))
+
+    @property
+    def recorded(self) -> bool:
+        """Whether the samples (``t``, ``com``, ``fy``, ...) have been computed."""
+        return self.__dict__.get("_fill") is None
+
     def at(self, t: float) -> dict[str, Any]:
         """Everything of :meth:`PhaseEvaluator.aux` plus the state ``xd`` at time ``t`` (dense output)."""
         if self._dense is not None:
@@ -279,6 +303,16 @@ class Phase:
 
     def truncate(self, t_end: float) -> None:
         """Drop samples after ``t_end`` (the final apex) and end exactly there."""
+        fill = self.__dict__.get("_fill")
+        if fill is not None:  # not recorded yet: truncate once recorded
+            def filled(ph: "Phase", fill=fill) -> None:
+                fill(ph)
+                ph.truncate(t_end)
+
+            self.__dict__["_fill"] = filled
+            self.__dict__["_span"] = (self.span[0], float(t_end))
+            return
+        self.__dict__.pop("_span", None)
         keep = self.t < t_end - 1e-14
         last = self.at(t_end)
         for name in ("cop", "cop_speed", "fx", "fy", "length", "residual"):
@@ -633,25 +667,39 @@ class _Simulator:
 
     def _record_rk(self, kind: str, stances: list[_Stance], step: int,
                    sol: integrate.PhaseResult, ev: PhaseEvaluator) -> Phase:
+        """The phase of an ``rk`` run.  Its samples (a uniform grid plus the solver steps, one
+        dense call) are computed when first used, except under an algebraic COP law, where they
+        are computed now: the law's residual on them is part of the check that the gait walks."""
         integ = sol.integ
         T, X, Z = sol.t, sol.y, sol.z
-        t = np.union1d(T, np.linspace(T[0], T[-1], N_UNIFORM))
-        k = np.clip(np.searchsorted(T, t, "right") - 1, 0, T.size - 1)
-        out = integ.dense_many(X[:, k], Z[:, k], t - T[k])
-        lay = integ.lay
-        if self.alg:
-            res = out[lay["res"]]
-            if not np.all(res < NEWTON_TOL):
-                raise SimulationFailure(f"Newton failed on the algebraic COP law {ev.where} "
-                                        f"(|g| = {np.nanmax(res):.3g} on the recorded trajectory)")
-        rows = lambda name: out[lay[name]]
-        per = lambda m: {s.leg: m[i].copy() for i, s in enumerate(stances)}
-        grf = rows("grf")
-        ph = Phase(kind, tuple(s.leg for s in stances), step, t, rows("xd")[:4].copy(),
-                   per(rows("cop")), per(rows("cop_speed")), per(grf[0::2]), per(grf[1::2]),
-                   per(rows("length")), per(rows("alg")) if self.alg else {},
-                   rows("energy")[0].copy(), {s.leg: s.p_td for s in stances},
-                   {s.leg: s.theta_td for s in stances}, None, ev, _RKDense(integ, T, X, Z))
+        alg, where = self.alg, ev.where
+
+        def fill(ph: Phase) -> None:
+            t = np.union1d(T, np.linspace(T[0], T[-1], N_UNIFORM))
+            k = np.clip(np.searchsorted(T, t, "right") - 1, 0, T.size - 1)
+            out = integ.dense_many(X[:, k], Z[:, k], t - T[k])
+            lay = integ.lay
+            if alg:
+                res = out[lay["res"]]
+                if not np.all(res < NEWTON_TOL):
+                    raise SimulationFailure(f"Newton failed on the algebraic COP law {where} "
+                                            f"(|g| = {np.nanmax(res):.3g} on the recorded trajectory)")
+            rows = lambda name: out[lay[name]]
+            per = lambda m: {s.leg: m[i].copy() for i, s in enumerate(stances)}
+            grf = rows("grf")
+            ph.__dict__.update(t=t, com=rows("xd")[:4].copy(), cop=per(rows("cop")),
+                               cop_speed=per(rows("cop_speed")), fx=per(grf[0::2]), fy=per(grf[1::2]),
+                               length=per(rows("length")), residual=per(rows("alg")) if alg else {},
+                               energy=rows("energy")[0].copy())
+
+        ph = Phase.__new__(Phase)
+        ph.__dict__.update(kind=kind, legs=tuple(s.leg for s in stances), step=step,
+                           p_td={s.leg: s.p_td for s in stances},
+                           theta_td={s.leg: s.theta_td for s in stances}, _sol=None, _ev=ev,
+                           _dense=_RKDense(integ, T, X, Z), _fill=fill,
+                           _span=(float(T[0]), float(T[-1])))
+        if alg:
+            ph.t  # noqa: B018 - recorded now (see the docstring)
         self.phases.append(ph)
         return ph
 

@@ -15,9 +15,10 @@ from .phases import PhasePlan
 
 def _window_phase(gait: Gait, t: float):
     for ph in gait.phases:
-        if ph.t[0] - 1e-12 <= t <= ph.t[-1] + 1e-12:
+        t0, t1 = ph.span
+        if t0 - 1e-12 <= t <= t1 + 1e-12:
             return ph
-    return gait.phases[-1] if t > gait.phases[-1].t[-1] else gait.phases[0]
+    return gait.phases[-1] if t > gait.phases[-1].span[1] else gait.phases[0]
 
 
 def _rows(law, sp, a: dict, legs, differential: bool) -> np.ndarray:
