@@ -380,3 +380,22 @@ def test_unknown_method_is_invalid():
     par = Params.from_dict({"k": GEYER_K, "td_angle": GEYER_TH}, cfg.legs, True)
     with pytest.raises(ValueError, match="method"):
         simulate(cfg, par, ApexState("R", 0.0, 0.9708, 0.35), 2, method="euler")
+
+
+def test_rk_samples_are_recorded_on_first_use_and_end_at_the_final_apex(geyer):
+    cfg, par, y, _ = geyer
+    apex = ApexState("R", 0.0, y, vx_from_energy(GEYER_E, y, GEYER_K))
+    lazy = simulate(cfg, par, apex, 2)
+    assert lazy.ok and not any(ph.recorded for ph in lazy.phases)  # a check needs no samples
+    assert lazy.periodicity_residual() < 1e-6 and not any(ph.recorded for ph in lazy.phases)
+    last = lazy.phases[-1]
+    t_apex = [e["t"] for e in lazy.events if e["kind"] == "APEX"][-1]
+    assert last.span[1] == t_apex
+    # recorded on use: the truncated last phase ends exactly at the final apex, at its state
+    assert last.t[-1] == t_apex and last.recorded
+    assert last.com[1, -1] == pytest.approx(lazy.apexes[-1].y, abs=1e-12)
+    # and the samples are those of the scipy reference path at the same times
+    ref = simulate(cfg, par, apex, 2, method="dop853")
+    for pf, pr in zip(lazy.phases, ref.phases):
+        for i in (0, len(pf.t) // 2, -1):
+            assert pr.at(pf.t[i])["xd"][1] == pytest.approx(pf.com[1, i], abs=1e-8)
