@@ -208,12 +208,18 @@ class OutputSpec:
 # Values between events (numeric: dense output of the simulation; symbolic: NLP nodes)
 # ---------------------------------------------------------------------------------------------
 
+#: Dense points between the best sample's neighbours when an extreme is refined.
+N_REFINE = 64
+
+
 def _refined_extreme(phases: list, leg: str | None, what: str, t0: float, t1: float,
                      sign: float) -> float:
     """max (sign = 1) or min (sign = -1) of ``what`` ("fy" of ``leg`` or "y") over [t0, t1].
 
-    The best sample is refined on the phase's dense output with a bounded scalar search between
-    its neighbours (the samples are the solver steps plus a uniform grid).
+    The best sample is refined on the phase's dense output between its neighbours (the samples
+    are the solver steps plus a uniform grid): :data:`N_REFINE` + 1 points there in one dense
+    call, then the vertex of the parabola through the best of them and its two neighbours (its
+    error ~ |f'''| delta^3 at their spacing delta, 1/32 of a sample spacing).
     """
     best, arg = -math.inf, None
     for ph in phases:
@@ -231,16 +237,16 @@ def _refined_extreme(phases: list, leg: str | None, what: str, t0: float, t1: fl
     ph, k, m = arg
     lo, hi = ph.t[max(k - 1, m[0])], ph.t[min(k + 1, m[-1])]
     if hi > lo:
-        from scipy.optimize import minimize_scalar  # here: a CLI that computes no output skips its import
-
         k_leg = ph.legs.index(leg) if leg is not None else 0
-
-        def f(t: float) -> float:
-            a = ph.at(t)
-            return -sign * (a["grf"][2 * k_leg + 1] if what == "fy" else a["xd"][1])
-
-        r = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10})
-        best = max(best, -float(r.fun))
+        a = ph.at_many(np.linspace(lo, hi, N_REFINE + 1))  # one dense call (rk)
+        v = sign * (a["grf"][2 * k_leg + 1] if what == "fy" else a["xd"][1])
+        i = int(np.argmax(v))
+        peak = float(v[i])
+        if 0 < i < N_REFINE:  # the vertex of the parabola through the best point and its neighbours
+            curv = v[i - 1] - 2 * v[i] + v[i + 1]
+            if curv < 0:
+                peak -= 0.125 * (v[i + 1] - v[i - 1]) ** 2 / curv
+        best = max(best, peak)
     return sign * best
 
 

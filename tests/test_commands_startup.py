@@ -1,5 +1,5 @@
 """Start-up of the command line: ``slipfit solve``, ``slipfit --help`` and ``slipfit solve --help``
-import neither the plotting, data-frame and distributed libraries nor the fitting layer (a
+import neither the plotting, data-frame and distributed libraries, scipy.optimize (0.3-0.7 s of import) nor the fitting layer (a
 behaviour test of what is imported, in a fresh interpreter; no timings)."""
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import textwrap
 
 import pytest
 
-HEAVY = ("matplotlib", "dask", "distributed", "pandas", "slipfit.fits")
+HEAVY = ("matplotlib", "dask", "distributed", "pandas", "slipfit.fits", "scipy.optimize")
 
 _PROBE = textwrap.dedent("""
     import json, sys
