@@ -1,6 +1,7 @@
 """Start-up of the command line: ``slipfit solve``, ``slipfit --help`` and ``slipfit solve --help``
-import neither the plotting, data-frame and distributed libraries, scipy.optimize (0.3-0.7 s of import) nor the fitting layer (a
-behaviour test of what is imported, in a fresh interpreter; no timings)."""
+import neither the plotting, data-frame and distributed libraries, nor scipy.optimize (0.3-0.7 s
+of import), nor the fitting layer (a behaviour test of what is imported, in a fresh interpreter;
+no timings)."""
 from __future__ import annotations
 
 import json
