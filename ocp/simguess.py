@@ -33,16 +33,25 @@ def _rows(law, sp, a: dict, legs, differential: bool) -> np.ndarray:
     return np.vstack(rows)
 
 
-def _sample(gait: Gait, ts: np.ndarray, rows) -> np.ndarray:
+def _sample(gait: Gait, ts: np.ndarray, rows, memo: dict | None = None) -> np.ndarray:
     """``rows(phase, samples)`` at the times ``ts``, grouped by the simulated phase holding each
-    time (one dense call per phase); returns (len(ts), n)."""
+    time (one dense call per phase; ``memo`` keeps the samples for a second ``rows`` at the same
+    times); returns (len(ts), n)."""
     ts = np.atleast_1d(np.asarray(ts, dtype=float))
     which = [gait.phases.index(_window_phase(gait, float(t))) for t in ts]
     out = None
     for p in sorted(set(which)):
         idx = np.flatnonzero(np.array(which) == p)
         sp = gait.phases[p]
-        block = rows(sp, sp.at_many(ts[idx]))
+        key = (p, ts[idx].tobytes())
+        if memo is None or key not in memo:
+            a = sp.at_many(ts[idx])
+            if memo is not None:
+                memo.clear()  # one set of times at a time: the states', then the COPs'
+                memo[key] = a
+        else:
+            a = memo[key]
+        block = rows(sp, a)
         if out is None:
             out = np.zeros((ts.size, block.shape[0]))
         out[idx] = block.T
@@ -64,6 +73,7 @@ def guess_from_gait(gait: Gait, plan: PhasePlan) -> GaitGuess:
         times.append(evs[i]["t"])
         i += 1
     starts = [0.0] + times[:-1]
+    memo: dict = {}  # the dense samples of the last times asked for (states, then COPs)
     p_td, theta_td = {}, {}
     phases = []
     for ph, t0, t1 in zip(plan.phases, starts, times):
@@ -91,12 +101,14 @@ def guess_from_gait(gait: Gait, plan: PhasePlan) -> GaitGuess:
             return np.array([a["cop"][sp.legs.index(leg)] for leg in legs])
 
         def states(ts, legs=legs, t0=t0, t1=t1):
-            return _sample(gait, np.clip(ts, t0, t1), lambda sp, a: _rows(law, sp, a, legs, True))
+            return _sample(gait, np.clip(ts, t0, t1), lambda sp, a: _rows(law, sp, a, legs, True),
+                           memo)
 
         def algs(ts, legs=legs, t0=t0, t1=t1):
             if not law.is_algebraic:
                 return np.zeros((np.size(ts), 0))
-            return _sample(gait, np.clip(ts, t0, t1), lambda sp, a: _rows(law, sp, a, legs, False))
+            return _sample(gait, np.clip(ts, t0, t1), lambda sp, a: _rows(law, sp, a, legs, False),
+                           memo)
 
         phases.append(PhaseGuess(t0, t1 - t0, state, alg, states, algs))
     a0 = gait.apexes[0]
