@@ -209,7 +209,7 @@ class OutputSpec:
 # ---------------------------------------------------------------------------------------------
 
 #: Dense points between the best sample's neighbours when an extreme is refined.
-N_REFINE = 64
+N_REFINE = 63  # 64 points: dense_many evaluates in blocks of 64 columns
 
 
 def _refined_extreme(phases: list, leg: str | None, what: str, t0: float, t1: float,
@@ -219,7 +219,7 @@ def _refined_extreme(phases: list, leg: str | None, what: str, t0: float, t1: fl
     The best sample is refined on the phase's dense output between its neighbours (the samples
     are the solver steps plus a uniform grid): :data:`N_REFINE` + 1 points there in one dense
     call, then the vertex of the parabola through the best of them and its two neighbours (its
-    error ~ |f'''| delta^3 at their spacing delta, 1/32 of a sample spacing).
+    error ~ |f'''| delta^3 at their spacing delta, 2/63 of a sample spacing).
     """
     best, arg = -math.inf, None
     for ph in phases:
