@@ -31,6 +31,7 @@ import pandas as pd
 from slipfit.models.case import GAIT_QUANTITIES, Case, parse_case
 from slipfit.models.outputs import OUTPUT_KINDS, output_unit
 from slipfit.models.params import PARAM_SPECS, Params
+from slipfit.models.stability import return_map_eigenvalues
 from slipfit.models.units import Scale
 
 from .solve import GaitProblem, GaitResult
@@ -240,13 +241,14 @@ def _attempt(problem, params: Params, gv: float, sources: list, cold: bool) -> t
 def _march(problem, grid: Mapping[tuple[int, int], tuple[Params, float]],
            order: list[tuple[int, int]], solved: dict[tuple[float, float], Any],
            cold_retry: bool | str, sweeps: int = 2,
-           deadline: float = math.inf) -> dict[tuple[int, int], tuple]:
+           deadline: float = math.inf, reach: float = math.inf) -> dict[tuple[int, int], tuple]:
     """Solve the grid points in ``order``, warm-starting from solved ones (``solved`` grows).
 
     The first sweep tries the nearest solved point, or up to :data:`MAX_WARM` solved neighbours
     within one grid step; later sweeps retry the unsolved points from neighbours solved since.
     No solve starts after ``deadline`` (``time.perf_counter()`` value); points never tried are
-    left out.  Returns ``{(i, j): (result, start, attempts, wall_s)}``.
+    left out.  ``reach``: a point with no solved one within this many grid steps (Chebyshev)
+    is left out of the first sweep too (the re-seeding rounds of :mod:`.map_rows`).  Returns ``{(i, j): (result, start, attempts, wall_s)}``.
     """
     tried: dict[tuple[int, int], set] = {p: set() for p in order}
     out: dict[tuple[int, int], tuple] = {}
@@ -261,7 +263,9 @@ def _march(problem, grid: Mapping[tuple[int, int], tuple[Params, float]],
                           for n, k in enumerate(solved) if k not in tried[p])
             near = [c for c in cand if c[0] <= _ADJACENT][:MAX_WARM]
             if sweep == 0:
-                near = near or cand[:1]
+                near = near or [c for c in cand[:1] if c[0] <= reach]
+                if not near and reach < math.inf:
+                    continue
                 cold = cold_retry is True or (cold_retry == "auto" and not (
                     cand and cand[0][0] <= _ADJACENT))
             elif not near:
@@ -287,7 +291,9 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
                  output: str | Sequence[str] = "speed", *, scale: Scale | None = None,
                  point_outputs: Mapping[str, PointOutput] | None = None,
                  leg: str | None = None, options: Mapping[str, Any] | None = None,
-                 cold_retry: bool | str = "auto", time_budget_s: float | None = None) -> pd.DataFrame:
+                 cold_retry: bool | str = "auto", time_budget_s: float | None = None,
+                 workers: int | None = None, stability: bool = False,
+                 progress: bool = False) -> pd.DataFrame:
     """Solve the periodic gait at every grid point over two quantities (thesis Fig. 3.9).
 
     Parameters
@@ -320,7 +326,17 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
     time_budget_s : float, optional
         Start no solve after this many seconds (wall time); points not reached get status
         ``"skipped"``.  Each solve takes ~0.05 s (symmetric fixed pivot) to seconds
-        (asymmetric moving-COP gaits).
+        (asymmetric moving-COP gaits).  Serial march only.
+    workers : int, optional
+        None (default): one outward march over the whole grid in this process.  An int: the
+        row-parallel continuation of :mod:`slipfit.ocp.map_rows` (each row of y marched along
+        x from its own seed, rows re-seeded from their neighbours) on that many processes
+        (1: in this process).  ``point_outputs`` must then pickle (module-level functions).
+    stability : bool
+        Add ``max_abs_eig`` (largest |eigenvalue| of the apex return map of a solved point) and
+        ``stable`` (all |eigenvalue| < 1), :func:`slipfit.models.stability.return_map_eigenvalues`.
+    progress : bool
+        A tqdm progress bar on stderr (row-parallel mode).
 
     Returns
     -------
@@ -362,36 +378,94 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
     grid = {(i, j): point_params(c, {xn: xv[i], yn: yv[j]})
             for j in range(yv.size) for i in range(xv.size)}  # validates every point first
 
-    problem = GaitProblem(mc, options=options)
     x0, y0 = case_value(c, xn), case_value(c, yn)
+    if workers is not None:
+        return _row_parallel(mc, c, (xn, xv), (yn, yv), (x0, y0), names, leg, scale, extra,
+                             options, cold_retry, workers, stability, progress, t0)
+    problem = GaitProblem(mc, options=options)
     u0, v0 = _grid_position(x0, xv), _grid_position(y0, yv)
     seed = problem.solve()
     solved: dict[tuple[float, float], Any] = {(u0, v0): seed} if seed.solved else {}
     order = _outward(xv.size, yv.size, u0, v0)
     deadline = t0 + time_budget_s if time_budget_s is not None else math.inf
     results = _march(problem, grid, order, solved, cold_retry, deadline=deadline)
-    rows = []
-    for (i, j) in order:
-        if (i, j) not in results:
-            rows.append({"i": i, "j": j, xn: float(xv[i]), yn: float(yv[j]), "status": SKIPPED,
-                         "solved": False, "gait_value": grid[(i, j)][1],
-                         "message": f"not attempted: time budget of {time_budget_s:g} s spent",
-                         "params": grid[(i, j)][0].to_dict(), "attempts": 0, "wall_s": 0.0})
-            continue
-        res, start, attempts, wall = results[(i, j)]
-        row: dict[str, Any] = {"i": i, "j": j, xn: float(xv[i]), yn: float(yv[j]),
-                               "status": res.status, "solved": bool(res.solved),
-                               "message": res.message}
-        gv = grid[(i, j)][1]
-        apex: dict[str, Any] = {}
+    rows = [table_row(i, j, (xn, xv), (yn, yv), grid[(i, j)], results.get((i, j)), c.gait_quantity,
+                      names, leg, scale, extra, time_budget_s=time_budget_s, stability=stability)
+            for (i, j) in order]
+    return map_frame(rows, names, extra, scale, attrs={
+        "x": xn, "y": yn, "leg": leg, "case_point": (x0, y0), "gait_quantity": c.gait_quantity,
+        "gait_free": bool(problem.gait_free), "model": c.config.to_dict(),
+        "wall_s": time.perf_counter() - t0})
+
+
+def _row_parallel(mc: dict, c: Case, x: tuple[str, np.ndarray], y: tuple[str, np.ndarray],
+                  case_point: tuple[float, float], names: list[str], leg: str,
+                  scale: Scale | None, extra: Mapping[str, PointOutput],
+                  options: Mapping[str, Any] | None, cold_retry: bool | str, workers: int,
+                  stability: bool, progress: bool, t0: float) -> pd.DataFrame:
+    """The ``workers`` mode of :func:`solution_map` (:mod:`slipfit.ocp.map_rows`)."""
+    from .map_rows import RowTask, row_map
+
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers = {workers!r} must be a whole number >= 1")
+    (xn, xv), (yn, yv) = x, y
+    GaitProblem(mc, options=options)  # invalid options -> ValueError here, not in a worker
+    task = RowTask(case=mc, j=0, xn=xn, xv=tuple(map(float, xv)), yn=yn, yv=tuple(map(float, yv)),
+                   x0=case_point[0], names=tuple(names), leg=leg, scale=scale, extra=dict(extra),
+                   options=dict(options) if options else None, cold_retry=cold_retry,
+                   stability=stability)
+    rows, facts = row_map(task, yv.size, workers, progress=progress)
+    return map_frame(rows, names, extra, scale, attrs={
+        "x": xn, "y": yn, "leg": leg, "case_point": case_point, "gait_quantity": c.gait_quantity,
+        "gait_free": bool(GaitProblem(mc, options=options).gait_free),
+        "model": c.config.to_dict(), "workers": workers, "reseeded": facts["reseeded"],
+        "wall_s": time.perf_counter() - t0})
+
+
+def table_row(i: int, j: int, x: tuple[str, np.ndarray], y: tuple[str, np.ndarray],
+              point: tuple[Params, float], attempt: tuple | None, gait_quantity: str,
+              names: Sequence[str], leg: str, scale: Scale | None,
+              extra: Mapping[str, PointOutput], *, time_budget_s: float | None = None,
+              stability: bool = False) -> dict[str, Any]:
+    """One row of the map's table: grid point (i, j) and its ``(result, start, attempts, wall_s)``
+    (None: not attempted within the time budget).  ``stability``: add the apex return map's
+    largest eigenvalue modulus ``max_abs_eig`` and ``stable`` (all |eigenvalue| < 1) of a solved
+    point (:func:`slipfit.models.stability.return_map_eigenvalues`)."""
+    (xn, xv), (yn, yv) = x, y
+    params, gv = point
+    if attempt is None:
+        return {"i": i, "j": j, xn: float(xv[i]), yn: float(yv[j]), "status": SKIPPED,
+                "solved": False, "gait_value": gv,
+                "message": f"not attempted: time budget of {time_budget_s:g} s spent",
+                "params": params.to_dict(), "attempts": 0, "wall_s": 0.0}
+    res, start, attempts, wall = attempt
+    row: dict[str, Any] = {"i": i, "j": j, xn: float(xv[i]), yn: float(yv[j]),
+                           "status": str(res.status), "solved": bool(res.solved),
+                           "message": res.message}
+    apex: dict[str, Any] = {}
+    if res.solved:
+        row.update(_point_outputs(res, names, leg, scale, extra))
+        apex = res.apex.to_dict()
+        gv = res.apex.vx if gait_quantity == "apex_speed" else gv
+    row.update({f"apex_{k}": apex.get(k) for k in APEX_COLUMNS})
+    if stability:
+        row.update(max_abs_eig=math.nan, stable=None)
         if res.solved:
-            row.update(_point_outputs(res, names, leg, scale, extra))
-            apex = res.apex.to_dict()
-            gv = res.apex.vx if c.gait_quantity == "apex_speed" else gv
-        row.update({f"apex_{k}": apex.get(k) for k in APEX_COLUMNS})
-        row.update({"gait_value": gv, "params": res.params.to_dict(), "start": start,
-                    "attempts": attempts, "iterations": res.iterations, "wall_s": wall})
-        rows.append(row)
+            try:
+                eig = return_map_eigenvalues(res.case.config, res.params, res.apex)
+                row.update(max_abs_eig=float(np.max(np.abs(eig))),
+                           stable=bool(np.max(np.abs(eig)) < 1))
+            except RuntimeError as exc:  # a perturbed apex falls: no return map there
+                row["message"] += f"; stability not computed ({exc})"
+    row.update({"gait_value": gv, "params": res.params.to_dict(), "start": start,
+                "attempts": attempts, "iterations": res.iterations, "wall_s": wall})
+    return row
+
+
+def map_frame(rows: list[dict[str, Any]], names: Sequence[str], extra: Mapping[str, PointOutput],
+              scale: Scale | None, attrs: Mapping[str, Any]) -> pd.DataFrame:
+    """The map's DataFrame from :func:`table_row` rows, sorted by (j, i), with ``attrs``
+    (plus ``outputs`` and ``units``)."""
     df = pd.DataFrame(rows).sort_values(["j", "i"], kind="stable").reset_index(drop=True)
     for name in names:  # columns exist even when no point solved
         if name not in df:
@@ -399,8 +473,5 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
     units = {n: ({"nondim": extra[n].unit, "si": extra[n].unit} if n in extra else
                  {"nondim": output_unit(n, False), "si": output_unit(n, True) if scale else None})
              for n in names}
-    df.attrs.update({"x": xn, "y": yn, "outputs": names, "leg": leg, "units": units,
-                     "case_point": (x0, y0), "gait_quantity": c.gait_quantity,
-                     "gait_free": bool(problem.gait_free),
-                     "model": c.config.to_dict(), "wall_s": time.perf_counter() - t0})
+    df.attrs.update({"outputs": list(names), "units": units, **attrs})
     return df

@@ -27,12 +27,11 @@ import socket
 import threading
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from typing import Any, Callable, Iterator, Mapping, Sequence
 
 from slipfit.models.status import Status
+from slipfit.ocp.pool import process_map
 
 from ..fitting.options import timeout_ipopt
 from ..subjects.subject import Subject
@@ -255,47 +254,13 @@ def _serial(tasks: Sequence[FitTask]) -> Iterator[dict[str, Any]]:
         yield run_one(task)
 
 
-def _terminate_pool(ex: ProcessPoolExecutor) -> None:
-    """Stop a pool now (on interrupt): cancel queued tasks, end the worker processes we started."""
-    procs = list(getattr(ex, "_processes", {}).values())
-    ex.shutdown(wait=False, cancel_futures=True)
-    for p in procs:
-        if p.is_alive():
-            p.terminate()
-    for p in procs:
-        p.join(timeout=5)
-
-
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-
-
 def _pool(tasks: Sequence[FitTask], workers: int) -> Iterator[dict[str, Any]]:
-    # One BLAS/OpenMP thread per worker (the workers are the parallelism; IPOPT's linear algebra
-    # spawning threads on top oversubscribes the cores).  Spawned workers inherit the environment
-    # when they start (at the first submit), before they import CasADi; the parent's is restored.
-    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
-    os.environ.update({v: "1" for v in _THREAD_VARS if saved[v] is None})
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"))
-    clean = False
-    try:
-        try:
-            futures = {ex.submit(run_one, t): t for t in tasks}
-        finally:
-            for v, val in saved.items():
-                if val is None:
-                    os.environ.pop(v, None)
-        for fut in as_completed(futures):
-            task = futures[fut]
-            try:
-                yield fut.result()
-            except Exception as exc:  # worker lost (BrokenProcessPool) or unpicklable result
-                yield error_doc(task, f"worker error {type(exc).__name__}: {exc}")
-        clean = True
-    finally:
-        if clean:
-            ex.shutdown(wait=True)
+    """The tasks on the package's process pool (:func:`slipfit.ocp.pool.process_map`)."""
+    for k, doc, exc in process_map(run_one, tasks, workers):
+        if exc is not None:  # worker lost (BrokenProcessPool) or unpicklable result
+            yield error_doc(tasks[k], f"worker error {type(exc).__name__}: {exc}")
         else:
-            _terminate_pool(ex)
+            yield doc
 
 
 def dask_client(scheduler: Any):

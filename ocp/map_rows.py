@@ -1,0 +1,211 @@
+"""Row-parallel continuation of a solution map (the ``workers`` mode of
+:func:`slipfit.ocp.solution_map.solution_map`).
+
+Each grid row (fixed y, e.g. ``td_angle``) is one task: a cold solve (forward-simulation guess,
+homotopy fallback) at the x grid value nearest the case's own, then a march outward along x in
+both directions, every point warm-started from the nearest solved one of the row (the same
+:func:`~slipfit.ocp.solution_map._march` as the serial map, on a one-row grid).  Rows run on the
+package's process pool (:func:`slipfit.ocp.pool.process_map`; ``workers=1``: in this process).
+
+Re-seeding: a row's march can lose the branch (its seed is outside the region of periodic gaits,
+or a warm start fails across a fold).  After all rows are done, every unsolved point whose
+neighbouring row (j - 1 or j + 1) is solved at an x within one grid step is retried, warm-started
+from that neighbour's periodic gait (re-simulated from its apex and interpolated onto this
+row's NLP), and the row marches on from every point solved so; this repeats until a round
+solves nothing new (at most ``reseed_rounds``).  Every point reported solved is verified by
+re-simulation (:class:`~slipfit.ocp.solve.GaitProblem`).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any, Iterator, Mapping, Sequence
+
+import numpy as np
+
+from slipfit.models.case import ApexState, parse_case
+from slipfit.models.simulate import simulate
+from slipfit.models.units import Scale
+
+from .pool import process_map
+from .solution_map import PointOutput, _grid_position, _march, _outward, point_params, table_row
+from .solve import GaitProblem
+
+#: Re-seeding rounds from neighbouring rows after the first pass (see the module docstring).
+RESEED_ROUNDS = 3
+
+
+@dataclass(frozen=True)
+class RowTask:
+    """One grid row to solve (plain data: it pickles to a worker process).
+
+    Attributes
+    ----------
+    case : dict
+        The map's CASE (no free parameters).
+    j : int
+        Row index; ``y`` its value of quantity ``yn``.
+    xn, xv : str, tuple of float
+        The x quantity and its grid values.
+    yn, yv : str, tuple of float
+        The y quantity and all its grid values (the row's and its neighbours').
+    x0 : float
+        The case's own x value (the row's seed is the grid point nearest to it).
+    names, leg, scale, extra : outputs of each point (see ``solution_map``)
+    options : dict or None
+        :class:`~slipfit.ocp.solve.SolveOptions` fields.
+    cold_retry : bool or str
+        As in ``solution_map``.
+    todo : tuple of int or None
+        The x indices to solve (None: the whole row, from a cold seed).
+    seeds : tuple of (i, j_neighbour, apex dict, gait value)
+        Solved points of neighbouring rows to warm-start from (re-seeding rounds).
+    stability : bool
+        Add the return-map eigenvalue columns.
+    """
+
+    case: dict
+    j: int
+    xn: str
+    xv: tuple
+    yn: str
+    yv: tuple
+    x0: float
+    names: tuple
+    leg: str
+    scale: Scale | None
+    extra: Mapping[str, PointOutput] = field(default_factory=dict)
+    options: Mapping[str, Any] | None = None
+    cold_retry: bool | str = "auto"
+    todo: tuple | None = None
+    seeds: tuple = ()
+    stability: bool = True
+
+
+def solve_row(task: RowTask) -> list[dict[str, Any]]:
+    """Solve one row (see the module docstring); returns its :func:`table_row` rows (only the
+    ``todo`` points in a re-seeding round)."""
+    c = parse_case(task.case)
+    problem = GaitProblem(task.case, options=task.options)
+    xv, yv = np.asarray(task.xv, float), np.asarray(task.yv, float)
+    y = float(yv[task.j])
+    grid = {(i, 0): point_params(c, {task.xn: xv[i], task.yn: y}) for i in range(xv.size)}
+    solved: dict[tuple[float, float], Any] = {}
+    results: dict[tuple[int, int], tuple] = {}
+    if task.todo is None:
+        i0 = int(round(_grid_position(task.x0, xv)))
+        t = time.perf_counter()
+        seed = problem.solve(*grid[(i0, 0)])
+        results[(i0, 0)] = (seed, "cold", 1, time.perf_counter() - t)
+        if seed.solved:
+            solved[(float(i0), 0.0)] = seed
+        order = [p for p in _outward(xv.size, 1, i0, 0.0) if p != (i0, 0)]
+        cold = task.cold_retry
+    else:
+        steps = 1 if c.config.symmetric else 2
+        for i, jn, apex, gv in task.seeds:
+            params, _ = point_params(c, {task.xn: xv[i], task.yn: float(yv[jn])})
+            gait = simulate(c.config, params, ApexState.from_dict(apex, c.config.legs), steps)
+            if gait.ok:  # a neighbour row's gait, one row step away
+                solved[(float(i), 1.0)] = problem.warm_point(gait, params)
+        order = sorted(((i, 0) for i in task.todo),
+                       key=lambda p: min((abs(p[0] - s[0]) for s in task.seeds), default=0))
+        cold = False
+    results.update(_march(problem, grid, order, solved, cold, reach=1.0 if task.todo else math.inf))
+    gq = c.gait_quantity or "apex_speed"
+    rows = []
+    for (i, _), attempt in sorted(results.items()):
+        row = table_row(i, task.j, (task.xn, xv), (task.yn, yv), grid[(i, 0)], attempt, gq,
+                        task.names, task.leg, task.scale, task.extra, stability=task.stability)
+        rows.append(row)
+    return rows
+
+
+def _reseeds(table: dict[tuple[int, int], dict], nx: int, ny: int,
+             tried: set[tuple[int, int, int]]) -> dict[int, tuple[tuple, tuple]]:
+    """Per row j: (unsolved x indices, seeds from the neighbouring rows not tried before)."""
+    out: dict[int, tuple[tuple, tuple]] = {}
+    for j in range(ny):
+        todo = tuple(i for i in range(nx) if not table[(i, j)]["solved"])
+        if not todo:
+            continue
+        seeds = []
+        for jn in (j - 1, j + 1):
+            if not 0 <= jn < ny:
+                continue
+            for i in range(nx):
+                r = table[(i, jn)]
+                near = any(abs(i - t) <= 1 for t in todo)
+                if r["solved"] and near and (i, jn, j) not in tried:
+                    apex = {k[5:]: r[k] for k in r if k.startswith("apex_") and r[k] is not None}
+                    seeds.append((i, jn, apex, r["gait_value"]))
+        if seeds:
+            out[j] = (todo, tuple(seeds))
+    return out
+
+
+def row_map(task0: RowTask, ny: int, workers: int, *, progress: bool = True,
+            reseed_rounds: int = RESEED_ROUNDS) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """All rows of the map from the template ``task0`` (its ``j`` is ignored).
+
+    Returns the table rows (one per grid point) and run facts (``rounds``: points solved per
+    re-seeding round, ``workers``).
+    """
+    from tqdm.auto import tqdm
+
+    nx = len(task0.xv)
+    table: dict[tuple[int, int], dict] = {}
+    tasks = [_with(task0, j=j) for j in range(ny)]
+    facts: dict[str, Any] = {"workers": workers, "reseeded": []}
+    with tqdm(total=nx * ny, desc="map rows", unit="pt", disable=not progress) as bar:
+        for _, rows in _run(tasks, workers):
+            for r in rows:
+                table[(r["i"], r["j"])] = r
+            bar.update(len(rows))
+            bar.set_postfix_str(f"solved {sum(r['solved'] for r in table.values())}")
+    tried: set[tuple[int, int, int]] = set()
+    for _ in range(reseed_rounds):
+        plan = _reseeds(table, nx, ny, tried)
+        if not plan:
+            break
+        tasks = [_with(task0, j=j, todo=todo, seeds=seeds) for j, (todo, seeds) in plan.items()]
+        for t in tasks:
+            tried.update((s[0], s[1], t.j) for s in t.seeds)
+        new = 0
+        with tqdm(total=sum(len(t.todo) for t in tasks), desc="map re-seed", unit="pt",
+                  disable=not progress) as bar:
+            for t, rows in _run(tasks, workers):
+                for r in rows:
+                    old = table[(r["i"], r["j"])]
+                    if r["solved"]:
+                        r["start"] = "reseed"
+                        r["attempts"] += old.get("attempts", 0)
+                        r["wall_s"] += old.get("wall_s", 0.0)
+                        table[(r["i"], r["j"])] = r
+                        new += 1
+                    else:
+                        old["attempts"] = old.get("attempts", 0) + r.get("attempts", 0)
+                        old["wall_s"] = old.get("wall_s", 0.0) + r.get("wall_s", 0.0)
+                bar.update(len(t.todo))
+        facts["reseeded"].append(new)
+        if not new:
+            break
+    return [table[(i, j)] for j in range(ny) for i in range(nx)], facts
+
+
+def _with(task: RowTask, **changes: Any) -> RowTask:
+    return replace(task, **changes)
+
+
+def _run(tasks: Sequence[RowTask], workers: int) -> Iterator[tuple[RowTask, list[dict[str, Any]]]]:
+    """Rows of each task as it finishes (in this process for one worker)."""
+    if workers == 1 or len(tasks) <= 1:
+        for t in tasks:
+            yield t, solve_row(t)
+        return
+    for k, rows, exc in process_map(solve_row, tasks, workers):
+        if exc is not None:
+            raise RuntimeError(f"map row {tasks[k].j} failed in its worker: "
+                               f"{type(exc).__name__}: {exc}") from exc
+        yield tasks[k], rows

@@ -1,0 +1,86 @@
+"""A local process pool for independent solves: one implementation for the whole package.
+
+:func:`process_map` runs ``fn(item)`` for every item on a
+:class:`concurrent.futures.ProcessPoolExecutor` (``spawn`` start method, one BLAS/OpenMP thread
+per worker) and yields ``(index, result, error)`` as each finishes; on an interrupt (or any exit
+before the end) the queued tasks are cancelled and the worker processes it started are ended.
+Used by the row-parallel solution map (:mod:`slipfit.ocp.solution_map`) and the cohort batches
+(:mod:`slipfit.fits.cohort.batch`).  ``fn`` and the items must pickle (module-level functions,
+plain data); scripts need the ``if __name__ == "__main__":`` guard (spawn).
+"""
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from typing import Any, Callable, Iterator, Sequence
+
+#: Environment variables set to 1 in the workers (the workers are the parallelism; IPOPT's
+#: linear algebra spawning threads on top oversubscribes the cores).
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def default_workers() -> int:
+    """Cores this process may use (``os.sched_getaffinity`` where available)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def terminate_pool(ex: ProcessPoolExecutor) -> None:
+    """Stop a pool now (on interrupt): cancel queued tasks, end the worker processes we started."""
+    procs = list(getattr(ex, "_processes", {}).values())
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(timeout=5)
+
+
+def process_map(fn: Callable[[Any], Any], items: Sequence[Any], workers: int
+                ) -> Iterator[tuple[int, Any, BaseException | None]]:
+    """``fn(item)`` for every item on ``workers`` spawned processes, in completion order.
+
+    Parameters
+    ----------
+    fn : callable
+        A picklable (module-level) function of one item.
+    items : sequence
+        Picklable arguments.
+    workers : int
+        Processes (>= 1; at most ``len(items)`` are started).
+
+    Yields
+    ------
+    (index, result, error)
+        ``index`` into ``items``; ``result`` is None and ``error`` the exception when the task
+        raised or its worker was lost (``BrokenProcessPool``).
+    """
+    if workers < 1:
+        raise ValueError(f"workers = {workers!r} must be >= 1")
+    if not items:
+        return
+    saved = {v: os.environ.get(v) for v in THREAD_VARS}
+    os.environ.update({v: "1" for v in THREAD_VARS if saved[v] is None})
+    ex = ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=get_context("spawn"))
+    clean = False
+    try:
+        try:
+            futures = {ex.submit(fn, item): k for k, item in enumerate(items)}
+        finally:
+            for v, val in saved.items():
+                if val is None:
+                    os.environ.pop(v, None)
+        for fut in as_completed(futures):
+            try:
+                yield futures[fut], fut.result(), None
+            except Exception as exc:  # the task raised, worker lost, or an unpicklable result
+                yield futures[fut], None, exc
+        clean = True
+    finally:
+        if clean:
+            ex.shutdown(wait=True)
+        else:
+            terminate_pool(ex)
