@@ -5,8 +5,8 @@ its ``run(args) -> exit code``; :data:`COMMANDS` lists them in the order of ``sl
 """
 from __future__ import annotations
 
-from . import cohort, fit, ingest, ingest_dir, predict, report, simulate, solve
+from . import cohort, fit, ingest, ingest_dir, predict, report, simulate, solution_map, solve
 
-COMMANDS = (simulate, solve, ingest, ingest_dir, fit, predict, cohort, report)
+COMMANDS = (simulate, solve, solution_map, ingest, ingest_dir, fit, predict, cohort, report)
 
-__all__ = ["COMMANDS", "cohort", "fit", "ingest", "ingest_dir", "predict", "report", "simulate", "solve"]
+__all__ = ["COMMANDS", "cohort", "fit", "ingest", "ingest_dir", "predict", "report", "simulate", "solution_map", "solve"]

@@ -335,3 +335,50 @@ def plot_solution_map(df: pd.DataFrame, path: str | Path | None = None, *,
     fig.tight_layout(rect=(0, 0.06, 1, 1))
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
     return save_figure(fig, path)
+
+
+def plot_stability_map(df: pd.DataFrame, path: str | Path | None = None, *,
+                       title: str | None = None):
+    """Thesis Fig. 3.9 from a :func:`solution_map` DataFrame with ``stability=True``: left,
+    every grid point marked periodic-and-stable (blue), periodic-but-unstable (coloured by the
+    largest |eigenvalue| of the apex return map, log scale) or no periodic gait found (grey x);
+    right, the walking speed of the periodic points.  Returns the saved path or the Figure."""
+    from matplotlib.colors import LogNorm
+    from matplotlib.lines import Line2D
+
+    xn, yn = df.attrs["x"], df.attrs["y"]
+    xl, xf = axis_label(xn)
+    yl, yf = axis_label(yn)
+    ok = df["solved"].astype(bool)
+    stable = ok & (df["stable"] == True)  # noqa: E712 - object column (None where unsolved)
+    unstable = ok & ~stable
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11.5, 4.8))
+    ms = max(6.0, 2400.0 / max(len(df), 1))
+    a1.plot(df.loc[~ok, xn] * xf, df.loc[~ok, yn] * yf, "x", color="0.65", ms=ms ** 0.5, ls="none")
+    a1.scatter(df.loc[stable, xn] * xf, df.loc[stable, yn] * yf, s=ms, c="tab:blue", marker="s")
+    if unstable.any():
+        eig = df.loc[unstable, "max_abs_eig"].astype(float).clip(lower=1.0 + 1e-9)
+        sc = a1.scatter(df.loc[unstable, xn] * xf, df.loc[unstable, yn] * yf, s=ms, c=eig,
+                        cmap="autumn_r", norm=LogNorm(vmin=1.0, vmax=max(float(eig.max()), 1.01)),
+                        marker="s")
+        fig.colorbar(sc, ax=a1, label="unstable: max |eigenvalue| of the apex return map")
+    a1.set_title(f"periodic {int(ok.sum())}/{len(df)}, stable {int(stable.sum())}")
+    a1.legend(handles=[Line2D([], [], marker="s", color="tab:blue", ls="none", label="stable"),
+                       Line2D([], [], marker="s", color="orange", ls="none", label="unstable"),
+                       Line2D([], [], marker="x", color="0.65", ls="none",
+                              label="no periodic gait found")], fontsize=8, loc="upper right")
+    label, col = output_label("speed", df) if "speed" in df else ("speed", "speed")
+    if ok.any() and col in df:
+        sc2 = a2.scatter(df.loc[ok, xn] * xf, df.loc[ok, yn] * yf, s=ms, c=df.loc[ok, col],
+                         cmap="viridis", marker="s")
+        fig.colorbar(sc2, ax=a2, label=label)
+    a2.set_title("walking speed")
+    for ax in (a1, a2):
+        ax.set_xlabel(xl)
+        ax.set_ylabel(yl)
+        ax.set_xlim(_edges(np.sort(df[xn].unique()))[[0, -1]] * xf)
+        ax.set_ylim(_edges(np.sort(df[yn].unique()))[[0, -1]] * yf)
+    gq = str(df.attrs.get("gait_quantity", "gait value")).replace("_", " ")
+    fig.suptitle((title + ": " if title else "") + f"solution map ({gq} fixed)", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
