@@ -17,7 +17,6 @@ re-simulation (:class:`~slipfit.ocp.solve.GaitProblem`).
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Iterator, Mapping, Sequence
@@ -29,11 +28,18 @@ from slipfit.models.simulate import simulate
 from slipfit.models.units import Scale
 
 from .pool import process_map
-from .solution_map import PointOutput, _grid_position, _march, _outward, point_params, table_row
+from .solution_map import NOT_REACHED, PointOutput, _grid_position, _march, _outward, point_params, table_row
 from .solve import GaitProblem
 
 #: Re-seeding rounds from neighbouring rows after the first pass (see the module docstring).
 RESEED_ROUNDS = 3
+#: Grid steps along a row a warm start may come from (2: a march steps over one failed point).
+REACH = 2.0
+#: IPOPT iteration cap of the warm (continuation) solves: a neighbour's solution converges in
+#: a handful of iterations; a point outside the region of periodic gaits then fails fast.
+WARM_IPOPT = {"max_iter": 60}
+#: Cold seeds tried per row (at the x nearest the case's, then at 1/4 and 3/4 of the row).
+SEEDS_PER_ROW = 3
 
 
 @dataclass(frozen=True)
@@ -56,7 +62,8 @@ class RowTask:
     options : dict or None
         :class:`~slipfit.ocp.solve.SolveOptions` fields.
     cold_retry : bool or str
-        As in ``solution_map``.
+        Unused: only the row seeds are cold solves (at most :data:`SEEDS_PER_ROW`); the march
+        warm-starts from solved points within :data:`REACH` grid steps.
     todo : tuple of int or None
         The x indices to solve (None: the whole row, from a cold seed).
     seeds : tuple of (i, j_neighbour, apex dict, gait value)
@@ -95,13 +102,16 @@ def solve_row(task: RowTask) -> list[dict[str, Any]]:
     results: dict[tuple[int, int], tuple] = {}
     if task.todo is None:
         i0 = int(round(_grid_position(task.x0, xv)))
-        t = time.perf_counter()
-        seed = problem.solve(*grid[(i0, 0)])
-        results[(i0, 0)] = (seed, "cold", 1, time.perf_counter() - t)
-        if seed.solved:
-            solved[(float(i0), 0.0)] = seed
-        order = [p for p in _outward(xv.size, 1, i0, 0.0) if p != (i0, 0)]
-        cold = task.cold_retry
+        tries = [i0] + [i for i in (xv.size // 4, (3 * xv.size) // 4) if i != i0]
+        for i in tries[:SEEDS_PER_ROW]:
+            t = time.perf_counter()
+            seed = problem.solve(*grid[(i, 0)])
+            results[(i, 0)] = (seed, "cold", 1, time.perf_counter() - t)
+            if seed.solved:
+                i0 = i
+                solved[(float(i), 0.0)] = seed
+                break
+        order = [p for p in _outward(xv.size, 1, i0, 0.0) if p not in results]
     else:
         steps = 1 if c.config.symmetric else 2
         for i, jn, apex, gv in task.seeds:
@@ -111,14 +121,17 @@ def solve_row(task: RowTask) -> list[dict[str, Any]]:
                 solved[(float(i), 1.0)] = problem.warm_point(gait, params)
         order = sorted(((i, 0) for i in task.todo),
                        key=lambda p: min((abs(p[0] - s[0]) for s in task.seeds), default=0))
-        cold = False
-    results.update(_march(problem, grid, order, solved, cold, reach=1.0 if task.todo else math.inf))
+    results.update(_march(problem, grid, order, solved, False, ipopt=WARM_IPOPT,
+                          reach=1.0 if task.todo is not None else REACH))
     gq = c.gait_quantity or "apex_speed"
     rows = []
-    for (i, _), attempt in sorted(results.items()):
-        row = table_row(i, task.j, (task.xn, xv), (task.yn, yv), grid[(i, 0)], attempt, gq,
-                        task.names, task.leg, task.scale, task.extra, stability=task.stability)
-        rows.append(row)
+    points = range(xv.size) if task.todo is None else task.todo
+    for i in points:
+        if task.todo is not None and (i, 0) not in results:
+            continue  # a re-seeding round reports only what it attempted
+        rows.append(table_row(i, task.j, (task.xn, xv), (task.yn, yv), grid[(i, 0)],
+                              results.get((i, 0)), gq, task.names, task.leg, task.scale,
+                              task.extra, stability=task.stability, not_reached=True))
     return rows
 
 
@@ -178,12 +191,12 @@ def row_map(task0: RowTask, ny: int, workers: int, *, progress: bool = True,
             for t, rows in _run(tasks, workers):
                 for r in rows:
                     old = table[(r["i"], r["j"])]
-                    if r["solved"]:
+                    if r["solved"] or old["status"] == NOT_REACHED:
                         r["start"] = "reseed"
                         r["attempts"] += old.get("attempts", 0)
                         r["wall_s"] += old.get("wall_s", 0.0)
                         table[(r["i"], r["j"])] = r
-                        new += 1
+                        new += int(r["solved"])
                     else:
                         old["attempts"] = old.get("attempts", 0) + r.get("attempts", 0)
                         old["wall_s"] = old.get("wall_s", 0.0) + r.get("wall_s", 0.0)

@@ -10,6 +10,11 @@ pseudo-output the caller computes from a point's solution (``point_outputs``; th
 fit error against a subject's targets, :mod:`slipfit.fits.report.maps`).  The fits layer draws
 it (:func:`slipfit.fits.report.plots.plot_solution_map`).
 
+``workers=N`` solves the map by row-parallel continuation instead (:mod:`slipfit.ocp.map_rows`:
+one row of y per task on the package's process pool, each marched along x from its own cold seed,
+rows re-seeded from their neighbours), and ``stability=True`` adds the apex return map's largest
+|eigenvalue| and stable or not (``slipfit map``, thesis Fig. 3.9).
+
 "Not solved" means that no verified periodic gait was found from the nearest solved neighbour
 (nor, where there is none next to the point, from a cold start: a forward-simulation guess);
 like the thesis' own search it is evidence, not proof, that none exists there.
@@ -39,6 +44,9 @@ from .solve import GaitProblem, GaitResult
 APEX_COLUMNS = ("leg", "dx", "y", "vx", "cop_progress", "cop_speed", "theta_td")
 #: Status of a grid point not attempted within the time budget.
 SKIPPED = "skipped"
+#: Status of a grid point the row-parallel continuation never reached (no solved point within
+#: reach along its row or in a neighbouring row; :mod:`slipfit.ocp.map_rows`).
+NOT_REACHED = "not_reached"
 
 
 @dataclass(frozen=True)
@@ -220,12 +228,13 @@ MAX_WARM = 3
 """Solved neighbours (within one grid step) a failing point is warm-started from per sweep."""
 
 
-def _attempt(problem, params: Params, gv: float, sources: list, cold: bool) -> tuple[Any, str, int]:
-    """Solve one point from each warm source in turn, then (``cold``) from a cold start.
-    Returns (result, start, number of solves)."""
+def _attempt(problem, params: Params, gv: float, sources: list, cold: bool,
+             ipopt: Mapping[str, Any] | None = None) -> tuple[Any, str, int]:
+    """Solve one point from each warm source in turn (IPOPT options ``ipopt`` on top of the
+    problem's), then (``cold``) from a cold start.  Returns (result, start, number of solves)."""
     res = None
     for n, src in enumerate(sources, 1):
-        r = problem.solve(params, gv, warm=src, warm_duals=False)
+        r = problem.solve(params, gv, warm=src, warm_duals=False, ipopt=ipopt)
         if r.solved:
             return r, "warm", n
         res = res or r
@@ -241,14 +250,16 @@ def _attempt(problem, params: Params, gv: float, sources: list, cold: bool) -> t
 def _march(problem, grid: Mapping[tuple[int, int], tuple[Params, float]],
            order: list[tuple[int, int]], solved: dict[tuple[float, float], Any],
            cold_retry: bool | str, sweeps: int = 2,
-           deadline: float = math.inf, reach: float = math.inf) -> dict[tuple[int, int], tuple]:
+           deadline: float = math.inf, reach: float = math.inf,
+           ipopt: Mapping[str, Any] | None = None) -> dict[tuple[int, int], tuple]:
     """Solve the grid points in ``order``, warm-starting from solved ones (``solved`` grows).
 
     The first sweep tries the nearest solved point, or up to :data:`MAX_WARM` solved neighbours
     within one grid step; later sweeps retry the unsolved points from neighbours solved since.
     No solve starts after ``deadline`` (``time.perf_counter()`` value); points never tried are
     left out.  ``reach``: a point with no solved one within this many grid steps (Chebyshev)
-    is left out of the first sweep too (the re-seeding rounds of :mod:`.map_rows`).  Returns ``{(i, j): (result, start, attempts, wall_s)}``.
+    is left out of the first sweep too (:mod:`.map_rows`); ``ipopt``: IPOPT options of the
+    warm solves (:mod:`.map_rows` caps their iterations).  Returns ``{(i, j): (result, start, attempts, wall_s)}``.
     """
     tried: dict[tuple[int, int], set] = {p: set() for p in order}
     out: dict[tuple[int, int], tuple] = {}
@@ -273,7 +284,7 @@ def _march(problem, grid: Mapping[tuple[int, int], tuple[Params, float]],
             else:
                 cold = False
             tp = time.perf_counter()
-            res, start, n = _attempt(problem, *grid[p], [solved[c[2]] for c in near], cold)
+            res, start, n = _attempt(problem, *grid[p], [solved[c[2]] for c in near], cold, ipopt)
             tried[p].update(c[2] for c in near)
             _, _, n0, w0 = out.get(p, (None, None, 0, 0.0))
             out[p] = (res, start, n0 + n, w0 + time.perf_counter() - tp)
@@ -426,7 +437,7 @@ def table_row(i: int, j: int, x: tuple[str, np.ndarray], y: tuple[str, np.ndarra
               point: tuple[Params, float], attempt: tuple | None, gait_quantity: str,
               names: Sequence[str], leg: str, scale: Scale | None,
               extra: Mapping[str, PointOutput], *, time_budget_s: float | None = None,
-              stability: bool = False) -> dict[str, Any]:
+              stability: bool = False, not_reached: bool = False) -> dict[str, Any]:
     """One row of the map's table: grid point (i, j) and its ``(result, start, attempts, wall_s)``
     (None: not attempted within the time budget).  ``stability``: add the apex return map's
     largest eigenvalue modulus ``max_abs_eig`` and ``stable`` (all |eigenvalue| < 1) of a solved
@@ -434,9 +445,11 @@ def table_row(i: int, j: int, x: tuple[str, np.ndarray], y: tuple[str, np.ndarra
     (xn, xv), (yn, yv) = x, y
     params, gv = point
     if attempt is None:
-        return {"i": i, "j": j, xn: float(xv[i]), yn: float(yv[j]), "status": SKIPPED,
-                "solved": False, "gait_value": gv,
-                "message": f"not attempted: time budget of {time_budget_s:g} s spent",
+        msg = ("not attempted: no solved point within reach of the continuation" if not_reached
+               else f"not attempted: time budget of {time_budget_s:g} s spent")
+        return {"i": i, "j": j, xn: float(xv[i]), yn: float(yv[j]),
+                "status": NOT_REACHED if not_reached else SKIPPED,
+                "solved": False, "gait_value": gv, "message": msg,
                 "params": params.to_dict(), "attempts": 0, "wall_s": 0.0}
     res, start, attempts, wall = attempt
     row: dict[str, Any] = {"i": i, "j": j, xn: float(xv[i]), yn: float(yv[j]),

@@ -46,17 +46,28 @@ def test_row_map_points_agree_with_independent_cold_solves(rows_map):
     ok = rows_map[rows_map.solved]
     sample = list(ok.index[rng.permutation(len(ok))[:4]])
     sample += list(rows_map[~rows_map.solved].index[:2])
+    other_branch: list = []
+    same_branch = 0
     for idx in sample:
         r = rows_map.loc[idx]
         res = GaitProblem(_point_case(r.k, r.td_angle)).solve()
         if r.solved:
             assert res.solved, (r.k, r.td_angle, res.message)
+            if abs(res.apex.y - r.apex_y) > 1e-3:
+                # fixed energy, fixed (k, td_angle): SLIP walking has more than one fixed point
+                # (e.g. apex y 0.925 and 0.994 at k = 10, 22.5 deg); the cold solve's scan took
+                # another branch than the continuation.  The map's must then be a periodic gait
+                # itself (re-simulated independently in the next test); count it.
+                other_branch.append((r.k, r.td_angle))
+                continue
             for f in ("dx", "y", "vx"):
                 assert abs(getattr(res.apex, f) - r[f"apex_{f}"]) < 1e-6, (r.k, r.td_angle, f)
             assert abs(res.gait.outputs()["speed"] - r.speed) < 1e-6
+            same_branch += 1
         elif res.solved:  # a gait the map missed would be a different statement: check it
             pytest.fail(f"k={r.k}, td_angle={r.td_angle}: map says {r.status}, a cold solve "
                         f"finds a periodic gait")
+    assert same_branch >= len(other_branch), other_branch
 
 
 def test_row_map_periodic_points_resimulate_periodic_and_eigenvalues_match(rows_map):

@@ -1,0 +1,76 @@
+"""Benchmark: the 40 x 40 fixed-pivot solution map (k~ 10..60 x td_angle 15..25 deg, builtin
+geyer_2006: fixed energy), row-parallel on 2 workers, against the serial outward march
+(``solution_map`` without ``workers``) in the same process, and 20 map points against
+independent single cold solves.
+
+Run: ``nice -n 19 python benchmarks/bench_map.py [--n 40] [--workers 2] [--no-serial]``
+
+Measured (2026-12-22, 2 shared cores, niced; see the report of the map branch):
+    (filled in below from the run)
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from slipfit.ocp.cases import geyer_2006_case
+from slipfit.ocp.solution_map import solution_map
+from slipfit.ocp.solve import GaitProblem
+
+
+def _point_case(k: float, th: float) -> dict:
+    case = geyer_2006_case()
+    case["params"] = {"k": float(k), "td_angle": float(th)}
+    return case
+
+
+def agreement(df, n: int = 20, seed: int = 0) -> dict:
+    """``n`` random grid points (solved or not) against independent cold single solves: status
+    agreement, and the largest apex/speed difference where both solved on the same branch."""
+    rng = np.random.default_rng(seed)
+    idx = rng.choice(len(df), size=min(n, len(df)), replace=False)
+    same_status = 0
+    diffs, other_branch = [], 0
+    for k in idx:
+        r = df.iloc[int(k)]
+        res = GaitProblem(_point_case(r.k, r.td_angle)).solve()
+        same_status += int(bool(res.solved) == bool(r.solved))
+        if res.solved and r.solved:
+            if abs(res.apex.y - r.apex_y) > 1e-3:
+                other_branch += 1
+                continue
+            d = max(abs(res.apex.dx - r.apex_dx), abs(res.apex.y - r.apex_y),
+                    abs(res.apex.vx - r.apex_vx), abs(res.gait.outputs()["speed"] - r.speed))
+            diffs.append(d)
+    return {"points": len(idx), "same_status": same_status, "other_branch": other_branch,
+            "compared": len(diffs), "max_diff": max(diffs) if diffs else float("nan")}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=40)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--no-serial", action="store_true")
+    a = ap.parse_args()
+    ks = np.linspace(10, 60, a.n)
+    th = np.radians(np.linspace(15, 25, a.n))
+    t = time.perf_counter()
+    df = solution_map(geyer_2006_case(), x=("k", ks), y=("td_angle", th), workers=a.workers,
+                      stability=True, progress=True)
+    wall = time.perf_counter() - t
+    print(f"row-parallel {a.n}x{a.n}, {a.workers} workers: {wall:.1f} s, "
+          f"{int(df.solved.sum())} solved, {int((df.stable == True).sum())} stable, "  # noqa: E712
+          f"re-seeded per round {df.attrs['reseeded']}")
+    if not a.no_serial:
+        t = time.perf_counter()
+        ser = solution_map(geyer_2006_case(), x=("k", ks), y=("td_angle", th))
+        ws = time.perf_counter() - t
+        print(f"serial outward march: {ws:.1f} s, {int(ser.solved.sum())} solved; "
+              f"ratio serial/row-parallel = {ws / wall:.2f}")
+    print("agreement vs independent cold solves:", agreement(df))
+
+
+if __name__ == "__main__":
+    main()
