@@ -11,6 +11,7 @@ Measured (2026-12-22, 2 shared cores, niced; see the report of the map branch):
 from __future__ import annotations
 
 import argparse
+import resource
 import time
 
 import numpy as np
@@ -18,6 +19,12 @@ import numpy as np
 from slipfit.ocp.cases import geyer_2006_case
 from slipfit.ocp.solution_map import solution_map
 from slipfit.ocp.solve import GaitProblem
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its finished child processes (the pool's workers)."""
+    me, ch = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + ch.ru_utime + ch.ru_stime
 
 
 def _point_case(k: float, th: float) -> dict:
@@ -32,11 +39,15 @@ def agreement(df, n: int = 20, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     idx = rng.choice(len(df), size=min(n, len(df)), replace=False)
     same_status = 0
-    diffs, other_branch = [], 0
+    diffs, other_branch, mismatch = [], 0, []
     for k in idx:
         r = df.iloc[int(k)]
         res = GaitProblem(_point_case(r.k, r.td_angle)).solve()
         same_status += int(bool(res.solved) == bool(r.solved))
+        if bool(res.solved) != bool(r.solved):
+            mismatch.append((round(float(r.k), 3), round(float(np.degrees(r.td_angle)), 3),
+                             str(r.status), str(res.status),
+                             round(float(res.apex.y), 4) if res.solved else None))
         if res.solved and r.solved:
             if abs(res.apex.y - r.apex_y) > 1e-3:
                 other_branch += 1
@@ -45,7 +56,8 @@ def agreement(df, n: int = 20, seed: int = 0) -> dict:
                     abs(res.apex.vx - r.apex_vx), abs(res.gait.outputs()["speed"] - r.speed))
             diffs.append(d)
     return {"points": len(idx), "same_status": same_status, "other_branch": other_branch,
-            "compared": len(diffs), "max_diff": max(diffs) if diffs else float("nan")}
+            "compared": len(diffs), "max_diff": max(diffs) if diffs else float("nan"),
+            "status_mismatch (k, deg, map, cold, cold apex y)": mismatch}
 
 
 def main() -> None:
@@ -57,12 +69,15 @@ def main() -> None:
     ks = np.linspace(10, 60, a.n)
     th = np.radians(np.linspace(15, 25, a.n))
     t = time.perf_counter()
+    cpu0 = _cpu()
     df = solution_map(geyer_2006_case(), x=("k", ks), y=("td_angle", th), workers=a.workers,
                       stability=True, progress=True)
     wall = time.perf_counter() - t
+    cpu = _cpu() - cpu0
     print(f"row-parallel {a.n}x{a.n}, {a.workers} workers: {wall:.1f} s, "
           f"{int(df.solved.sum())} solved, {int((df.stable == True).sum())} stable, "  # noqa: E712
-          f"re-seeded per round {df.attrs['reseeded']}")
+          f"re-seeded per round {df.attrs['reseeded']}; CPU {cpu:.1f} s (this process + workers: "
+          f"on {a.workers} free cores the wall would be about {cpu / a.workers:.1f} s)")
     if not a.no_serial:
         t = time.perf_counter()
         ser = solution_map(geyer_2006_case(), x=("k", ks), y=("td_angle", th))

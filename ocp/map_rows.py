@@ -27,7 +27,7 @@ from slipfit.models.case import ApexState, parse_case
 from slipfit.models.simulate import simulate
 from slipfit.models.units import Scale
 
-from .pool import process_map
+from .pool import ProcessPool
 from .solution_map import NOT_REACHED, PointOutput, _grid_position, _march, _outward, point_params, table_row
 from .solve import GaitProblem
 
@@ -160,11 +160,29 @@ def _reseeds(table: dict[tuple[int, int], dict], nx: int, ny: int,
 
 def row_map(task0: RowTask, ny: int, workers: int, *, progress: bool = True,
             reseed_rounds: int = RESEED_ROUNDS) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """All rows of the map from the template ``task0`` (its ``j`` is ignored).
+    """All rows of the map from the template ``task0`` (its ``j`` is ignored), on one process
+    pool of ``workers`` kept for every round (1: in this process).
 
-    Returns the table rows (one per grid point) and run facts (``rounds``: points solved per
+    Returns the table rows (one per grid point) and run facts (``reseeded``: points solved per
     re-seeding round, ``workers``).
     """
+
+    if workers == 1:
+        return _row_map(task0, ny, _Serial(), progress, reseed_rounds, workers)
+    with ProcessPool(min(workers, ny)) as pool:
+        return _row_map(task0, ny, pool, progress, reseed_rounds, workers)
+
+
+class _Serial:
+    """:class:`~slipfit.ocp.pool.ProcessPool`'s ``map`` in this process."""
+
+    def map(self, fn, items):
+        for k, item in enumerate(items):
+            yield k, fn(item), None
+
+
+def _row_map(task0: RowTask, ny: int, pool: Any, progress: bool, reseed_rounds: int,
+             workers: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     from tqdm.auto import tqdm
 
     nx = len(task0.xv)
@@ -172,7 +190,7 @@ def row_map(task0: RowTask, ny: int, workers: int, *, progress: bool = True,
     tasks = [_with(task0, j=j) for j in range(ny)]
     facts: dict[str, Any] = {"workers": workers, "reseeded": []}
     with tqdm(total=nx * ny, desc="map rows", unit="pt", disable=not progress) as bar:
-        for _, rows in _run(tasks, workers):
+        for _, rows in _run(tasks, pool):
             for r in rows:
                 table[(r["i"], r["j"])] = r
             bar.update(len(rows))
@@ -188,7 +206,7 @@ def row_map(task0: RowTask, ny: int, workers: int, *, progress: bool = True,
         new = 0
         with tqdm(total=sum(len(t.todo) for t in tasks), desc="map re-seed", unit="pt",
                   disable=not progress) as bar:
-            for t, rows in _run(tasks, workers):
+            for t, rows in _run(tasks, pool):
                 for r in rows:
                     old = table[(r["i"], r["j"])]
                     if r["solved"] or old["status"] == NOT_REACHED:
@@ -211,13 +229,9 @@ def _with(task: RowTask, **changes: Any) -> RowTask:
     return replace(task, **changes)
 
 
-def _run(tasks: Sequence[RowTask], workers: int) -> Iterator[tuple[RowTask, list[dict[str, Any]]]]:
-    """Rows of each task as it finishes (in this process for one worker)."""
-    if workers == 1 or len(tasks) <= 1:
-        for t in tasks:
-            yield t, solve_row(t)
-        return
-    for k, rows, exc in process_map(solve_row, tasks, workers):
+def _run(tasks: Sequence[RowTask], pool: Any) -> Iterator[tuple[RowTask, list[dict[str, Any]]]]:
+    """Rows of each task as it finishes."""
+    for k, rows, exc in pool.map(solve_row, tasks):
         if exc is not None:
             raise RuntimeError(f"map row {tasks[k].j} failed in its worker: "
                                f"{type(exc).__name__}: {exc}") from exc

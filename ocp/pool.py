@@ -39,6 +39,61 @@ def terminate_pool(ex: ProcessPoolExecutor) -> None:
         p.join(timeout=5)
 
 
+class ProcessPool:
+    """A pool of ``workers`` spawned processes kept for several :meth:`map` calls (e.g. rounds
+    of a computation, so that each worker imports and builds its caches once).
+
+    Use as a context manager: on a normal exit the workers are shut down; on an exception
+    (an interrupt included) queued tasks are cancelled and the workers ended now.
+    """
+
+    def __init__(self, workers: int) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers = {workers!r} must be a whole number >= 1")
+        self.workers = workers
+        self._ex: ProcessPoolExecutor | None = None
+
+    def __enter__(self) -> "ProcessPool":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if self._ex is None:
+            return
+        if exc_type is None:
+            self._ex.shutdown(wait=True)
+        else:
+            terminate_pool(self._ex)
+        self._ex = None
+
+    def _executor(self) -> ProcessPoolExecutor:
+        if self._ex is None:
+            self._ex = ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn"))
+        return self._ex
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]
+            ) -> Iterator[tuple[int, Any, BaseException | None]]:
+        """``fn(item)`` for every item, in completion order, as ``(index, result, error)``
+        (``error``: the exception when the task raised or its worker was lost)."""
+        if not items:
+            return
+        ex = self._executor()
+        # One BLAS/OpenMP thread per worker; spawned workers inherit the environment when they
+        # start (at a submit), before they import CasADi; the parent's is restored.
+        saved = {v: os.environ.get(v) for v in THREAD_VARS}
+        os.environ.update({v: "1" for v in THREAD_VARS if saved[v] is None})
+        try:
+            futures = {ex.submit(fn, item): k for k, item in enumerate(items)}
+        finally:
+            for v, val in saved.items():
+                if val is None:
+                    os.environ.pop(v, None)
+        for fut in as_completed(futures):
+            try:
+                yield futures[fut], fut.result(), None
+            except Exception as exc:  # the task raised, worker lost, or an unpicklable result
+                yield futures[fut], None, exc
+
+
 def process_map(fn: Callable[[Any], Any], items: Sequence[Any], workers: int
                 ) -> Iterator[tuple[int, Any, BaseException | None]]:
     """``fn(item)`` for every item on ``workers`` spawned processes, in completion order.
@@ -58,29 +113,9 @@ def process_map(fn: Callable[[Any], Any], items: Sequence[Any], workers: int
         ``index`` into ``items``; ``result`` is None and ``error`` the exception when the task
         raised or its worker was lost (``BrokenProcessPool``).
     """
-    if workers < 1:
-        raise ValueError(f"workers = {workers!r} must be >= 1")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers = {workers!r} must be a whole number >= 1")
     if not items:
         return
-    saved = {v: os.environ.get(v) for v in THREAD_VARS}
-    os.environ.update({v: "1" for v in THREAD_VARS if saved[v] is None})
-    ex = ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=get_context("spawn"))
-    clean = False
-    try:
-        try:
-            futures = {ex.submit(fn, item): k for k, item in enumerate(items)}
-        finally:
-            for v, val in saved.items():
-                if val is None:
-                    os.environ.pop(v, None)
-        for fut in as_completed(futures):
-            try:
-                yield futures[fut], fut.result(), None
-            except Exception as exc:  # the task raised, worker lost, or an unpicklable result
-                yield futures[fut], None, exc
-        clean = True
-    finally:
-        if clean:
-            ex.shutdown(wait=True)
-        else:
-            terminate_pool(ex)
+    with ProcessPool(min(workers, len(items))) as pool:
+        yield from pool.map(fn, items)

@@ -24,7 +24,7 @@ def test_every_command_module_registers_its_subcommand_and_run_function():
         p = module.add_parser(sub)
         names.append(p.prog.split()[-1])
         assert p.get_default("func") is module.run
-    assert names == ["simulate", "solve", "ingest", "ingest-dir", "fit", "predict", "cohort", "report"]
+    assert names == ["simulate", "solve", "map", "ingest", "ingest-dir", "fit", "predict", "cohort", "report"]
     args = build_parser().parse_args(["cohort", "stroke", "--out", "D", "--models", "omega2,tan"])
     assert args.func.__module__ == "slipfit.commands.cohort" and args.models == "omega2,tan"
 
