@@ -28,7 +28,8 @@ from slipfit.models.simulate import simulate
 from slipfit.models.units import Scale
 
 from .pool import ProcessPool
-from .solution_map import NOT_REACHED, PointOutput, _grid_position, _march, _outward, point_params, table_row
+from .solution_map import (NOT_REACHED, PointOutput, _grid_position, _march, _outward,
+                           case_value, point_params, table_row)
 from .solve import GaitProblem
 
 #: Re-seeding rounds from neighbouring rows after the first pass (see the module docstring).
@@ -66,8 +67,12 @@ class RowTask:
         warm-starts from solved points within :data:`REACH` grid steps.
     todo : tuple of int or None
         The x indices to solve (None: the whole row, from a cold seed).
-    seeds : tuple of (i, j_neighbour, apex dict, gait value)
-        Solved points of neighbouring rows to warm-start from (re-seeding rounds).
+    seeds : tuple of (i, j_neighbour, apex dict, gait value, mesh)
+        Solved points of neighbouring rows to warm-start from (re-seeding rounds), with the
+        intervals per phase of their NLP (reused: no new NLP to build).
+    centre : (x, y, apex dict, mesh) or None
+        The case's own periodic gait: each row's seed is warm-started from it first (a cold
+        solve only when that fails).
     stability : bool
         Add the return-map eigenvalue columns.
     """
@@ -87,6 +92,7 @@ class RowTask:
     cold_retry: bool | str = "auto"
     todo: tuple | None = None
     seeds: tuple = ()
+    centre: tuple | None = None
     stability: bool = True
 
 
@@ -100,25 +106,37 @@ def solve_row(task: RowTask) -> list[dict[str, Any]]:
     grid = {(i, 0): point_params(c, {task.xn: xv[i], task.yn: y}) for i in range(xv.size)}
     solved: dict[tuple[float, float], Any] = {}
     results: dict[tuple[int, int], tuple] = {}
+    steps = 1 if c.config.symmetric else 2
     if task.todo is None:
         i0 = int(round(_grid_position(task.x0, xv)))
+        if task.centre is not None:  # warm from the case's own periodic gait
+            cx, cy, apex, mesh = task.centre
+            cparams, _ = point_params(c, {task.xn: cx, task.yn: cy})
+            gait = simulate(c.config, cparams, ApexState.from_dict(apex, c.config.legs), steps)
+            if gait.ok:
+                t = time.perf_counter()
+                seed = problem.solve(*grid[(i0, 0)], warm=problem.warm_point(gait, cparams, mesh),
+                                     warm_duals=False)
+                results[(i0, 0)] = (seed, "warm", 1, time.perf_counter() - t)
+                if seed.solved:
+                    solved[(float(i0), 0.0)] = seed
         tries = [i0] + [i for i in (xv.size // 4, (3 * xv.size) // 4) if i != i0]
-        for i in tries[:SEEDS_PER_ROW]:
+        for i in tries[:SEEDS_PER_ROW] if not solved else ():
             t = time.perf_counter()
             seed = problem.solve(*grid[(i, 0)])
-            results[(i, 0)] = (seed, "cold", 1, time.perf_counter() - t)
+            _, _, n0, w0 = results.get((i, 0), (None, None, 0, 0.0))
+            results[(i, 0)] = (seed, "cold", n0 + 1, w0 + time.perf_counter() - t)
             if seed.solved:
                 i0 = i
                 solved[(float(i), 0.0)] = seed
                 break
         order = [p for p in _outward(xv.size, 1, i0, 0.0) if p not in results]
     else:
-        steps = 1 if c.config.symmetric else 2
-        for i, jn, apex, gv in task.seeds:
+        for i, jn, apex, gv, mesh in task.seeds:
             params, _ = point_params(c, {task.xn: xv[i], task.yn: float(yv[jn])})
             gait = simulate(c.config, params, ApexState.from_dict(apex, c.config.legs), steps)
-            if gait.ok:  # a neighbour row's gait, one row step away
-                solved[(float(i), 1.0)] = problem.warm_point(gait, params)
+            if gait.ok:  # a neighbour row's gait, one row step away, on its NLP's mesh
+                solved[(float(i), 1.0)] = problem.warm_point(gait, params, mesh)
         order = sorted(((i, 0) for i in task.todo),
                        key=lambda p: min((abs(p[0] - s[0]) for s in task.seeds), default=0))
     results.update(_march(problem, grid, order, solved, False, ipopt=WARM_IPOPT,
@@ -152,7 +170,7 @@ def _reseeds(table: dict[tuple[int, int], dict], nx: int, ny: int,
                 near = any(abs(i - t) <= 1 for t in todo)
                 if r["solved"] and near and (i, jn, j) not in tried:
                     apex = {k[5:]: r[k] for k in r if k.startswith("apex_") and r[k] is not None}
-                    seeds.append((i, jn, apex, r["gait_value"]))
+                    seeds.append((i, jn, apex, r["gait_value"], r.get("mesh") or None))
         if seeds:
             out[j] = (todo, tuple(seeds))
     return out
@@ -168,9 +186,24 @@ def row_map(task0: RowTask, ny: int, workers: int, *, progress: bool = True,
     """
 
     if workers == 1:
-        return _row_map(task0, ny, _Serial(), progress, reseed_rounds, workers)
+        return _row_map(_centred(task0), ny, _Serial(), progress, reseed_rounds, workers)
     with ProcessPool(min(workers, ny)) as pool:
-        return _row_map(task0, ny, pool, progress, reseed_rounds, workers)
+        pool.start(_warm_up)  # the workers import while this process solves the centre
+        return _row_map(_centred(task0), ny, pool, progress, reseed_rounds, workers)
+
+
+def _warm_up(_: Any) -> None:
+    """A worker's first task: its imports are done by unpickling this function."""
+
+
+def _centred(task: RowTask) -> RowTask:
+    """``task`` with the case's own periodic gait as ``centre`` (when it solves)."""
+    c = parse_case(task.case)
+    res = GaitProblem(task.case, options=task.options).solve()
+    if not res.solved:
+        return task
+    return replace(task, centre=(task.x0, case_value(c, task.yn), res.apex.to_dict(),
+                                 list(res.mesh)))
 
 
 class _Serial:

@@ -11,7 +11,7 @@ plain data); scripts need the ``if __name__ == "__main__":`` guard (spawn).
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from typing import Any, Callable, Iterator, Sequence
 
@@ -70,23 +70,31 @@ class ProcessPool:
             self._ex = ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn"))
         return self._ex
 
-    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]
-            ) -> Iterator[tuple[int, Any, BaseException | None]]:
-        """``fn(item)`` for every item, in completion order, as ``(index, result, error)``
-        (``error``: the exception when the task raised or its worker was lost)."""
-        if not items:
-            return
+    def _submit(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Future]:
         ex = self._executor()
         # One BLAS/OpenMP thread per worker; spawned workers inherit the environment when they
         # start (at a submit), before they import CasADi; the parent's is restored.
         saved = {v: os.environ.get(v) for v in THREAD_VARS}
         os.environ.update({v: "1" for v in THREAD_VARS if saved[v] is None})
         try:
-            futures = {ex.submit(fn, item): k for k, item in enumerate(items)}
+            return [ex.submit(fn, item) for item in items]
         finally:
             for v, val in saved.items():
                 if val is None:
                     os.environ.pop(v, None)
+
+    def start(self, fn: Callable[[Any], Any]) -> None:
+        """Start every worker now with one call ``fn(None)`` each (e.g. importing its modules)
+        while this process does something else; does not wait."""
+        self._submit(fn, [None] * self.workers)
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]
+            ) -> Iterator[tuple[int, Any, BaseException | None]]:
+        """``fn(item)`` for every item, in completion order, as ``(index, result, error)``
+        (``error``: the exception when the task raised or its worker was lost)."""
+        if not items:
+            return
+        futures = {f: k for k, f in enumerate(self._submit(fn, items))}
         for fut in as_completed(futures):
             try:
                 yield futures[fut], fut.result(), None

@@ -470,7 +470,8 @@ def table_row(i: int, j: int, x: tuple[str, np.ndarray], y: tuple[str, np.ndarra
                            stable=bool(np.max(np.abs(eig)) < 1))
             except RuntimeError as exc:  # a perturbed apex falls: no return map there
                 row["message"] += f"; stability not computed ({exc})"
-    row.update({"gait_value": gv, "params": res.params.to_dict(), "start": start,
+    row.update({"gait_value": gv, "params": res.params.to_dict(), "mesh": list(res.mesh),
+                "start": start,
                 "attempts": attempts, "iterations": res.iterations, "wall_s": wall})
     return row
 

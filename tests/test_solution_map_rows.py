@@ -87,8 +87,13 @@ def test_serial_and_row_maps_agree_where_both_solved(rows_map):
     serial = solution_map(geyer_2006_case(), x=("k", KS[:3]), y=("td_angle", THS[:2]))
     both = serial.merge(rows_map, on=["i", "j"], suffixes=("_s", "_r"))
     both = both[both.solved_s & both.solved_r]
-    assert len(both) >= 1
-    assert np.allclose(both.speed_s, both.speed_r, atol=1e-6)
+    # the two marches may follow different fixed points of the same parameters (fixed energy:
+    # more than one periodic gait, e.g. speed 0.307 and 0.352 at k = 20, 15 deg); on the same
+    # branch (same apex height) they must agree
+    same = both[(both.apex_y_s - both.apex_y_r).abs() < 1e-3]
+    assert len(same) >= 1
+    assert np.allclose(same.speed_s, same.speed_r, atol=1e-6)
+    assert np.allclose(same.apex_vx_s, same.apex_vx_r, atol=1e-6)
 
 
 def test_parse_over_units():
