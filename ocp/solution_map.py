@@ -149,7 +149,7 @@ def default_axes(case: Mapping[str, Any] | Case, n: int = 6, *, span: float = 1.
     span : float
         Factor (> 1) of the range around the case's value.
     """
-    c = case if isinstance(case, Case) else parse_case(_map_case(case))
+    c = case if isinstance(case, Case) else parse_case(map_case(case))
     suffix = "" if c.config.symmetric else f".{c.config.legs[0]}"
     k = case_value(c, "k" + suffix)
     lo, hi = PARAM_SPECS["k"].fit_bounds
@@ -167,7 +167,7 @@ def default_axes(case: Mapping[str, Any] | Case, n: int = 6, *, span: float = 1.
     return ("k" + suffix, xs), (name, ys)
 
 
-def _map_case(case: Mapping[str, Any]) -> dict[str, Any]:
+def map_case(case: Mapping[str, Any]) -> dict[str, Any]:
     """The CASE with no free parameters (every grid point solves for fixed values)."""
     out = copy.deepcopy(dict(case))
     out["free"] = [f for f in out.get("free") or [] if f in GAIT_QUANTITIES]
@@ -364,7 +364,7 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
         SI), ``case_point`` (the case's own (x, y)) and ``wall_s``.
     """
     t0 = time.perf_counter()
-    mc = _map_case(case)
+    mc = map_case(case)
     c = parse_case(mc)
     if c.gait_quantity is None:
         raise ValueError("the CASE needs apex_speed or energy for a solution map")

@@ -144,5 +144,6 @@ def test_cli_map_writes_table_json_and_figure(tmp_path):
     doc = json.loads((out / "map.json").read_text())
     pts = doc["points"]
     assert len(pts) == 6 and doc["x"] == "k" and doc["y"] == "td_angle"
+    assert "read as degrees" in doc["notes"][0]
     assert all(math.isclose(q["td_angle_deg"], math.degrees(q["td_angle"])) for q in pts)
     assert any(q["solved"] for q in pts)

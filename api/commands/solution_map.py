@@ -83,7 +83,8 @@ def parse_over(text: str) -> tuple[str, np.ndarray, str | None]:
 def run(args: argparse.Namespace) -> int:
     """Compute and write the map; exit 0 when some point solved, 1 when none did."""
     from slipfit.ocp.pool import default_workers
-    from slipfit.ocp.solution_map import check_axis, solution_map
+    from slipfit.models.case import parse_case
+    from slipfit.ocp.solution_map import check_axis, map_case, solution_map
 
     if len(args.over) != 2:
         raise InvalidInput(f"--over needs exactly two NAME=lo:hi:n axes, got {len(args.over)}")
@@ -97,10 +98,7 @@ def run(args: argparse.Namespace) -> int:
         case = builtin_cases[cname]()
     else:
         case = load_json(args.case, "CASE")
-    from slipfit.models.case import parse_case
-    from slipfit.ocp.solution_map import _map_case
-
-    c = parse_case(_map_case(case))
+    c = parse_case(map_case(case))
     for name, vals, _ in axes:
         check_axis(c, name)
     out = check_output_dir(args.out)  # before any solve
@@ -118,7 +116,9 @@ def run(args: argparse.Namespace) -> int:
 
     csv = out / "map.csv"
     df.drop(columns=["params"]).to_csv(csv, index=False)
-    write_json(out / "map.json", {"x": xn, "y": yn, "attrs": jsonable(dict(df.attrs)),
+    notes = [n for _, _, n in axes if n]
+    write_json(out / "map.json", {"x": xn, "y": yn, "notes": notes,
+                                  "attrs": jsonable(dict(df.attrs)),
                                   "points": jsonable(df.to_dict(orient="records"))})
     from slipfit.fits.report.plots import plot_stability_map
 
