@@ -34,7 +34,7 @@ import numpy as np
 import pandas as pd
 
 from slipfit.models.case import GAIT_QUANTITIES, Case, parse_case
-from slipfit.models.outputs import OUTPUT_KINDS, output_unit
+from slipfit.models.outputs import OUTPUT_KINDS, output_unit, outputs_to_si
 from slipfit.models.params import PARAM_SPECS, Params
 from slipfit.models.stability import return_map_eigenvalues
 from slipfit.models.units import Scale
@@ -179,7 +179,7 @@ def _point_outputs(res: GaitResult, names: Sequence[str], leg: str, scale: Scale
                    extra: Mapping[str, PointOutput]) -> dict[str, float]:
     out: dict[str, float] = {}
     o = res.gait.outputs()
-    o_si = res.gait.outputs_si(scale) if scale is not None else None
+    o_si = outputs_to_si(o, scale) if scale is not None else None  # = gait.outputs_si(scale)
     for name in names:
         if name in extra:
             out[name] = float(extra[name].value(res, scale))
