@@ -65,16 +65,17 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=40)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-serial", action="store_true")
+    ap.add_argument("--probe", type=int, default=0)
     a = ap.parse_args()
     ks = np.linspace(10, 60, a.n)
     th = np.radians(np.linspace(15, 25, a.n))
     t = time.perf_counter()
     cpu0 = _cpu()
     df = solution_map(geyer_2006_case(), x=("k", ks), y=("td_angle", th), workers=a.workers,
-                      stability=True, progress=True)
+                      stability=True, progress=True, probe=a.probe)
     wall = time.perf_counter() - t
     cpu = _cpu() - cpu0
-    print(f"row-parallel {a.n}x{a.n}, {a.workers} workers: {wall:.1f} s, "
+    print(f"row-parallel {a.n}x{a.n}, {a.workers} workers, probe {a.probe}: {wall:.1f} s, "
           f"{int(df.solved.sum())} solved, {int((df.stable == True).sum())} stable, "  # noqa: E712
           f"re-seeded per round {df.attrs['reseeded']}; CPU {cpu:.1f} s (this process + workers: "
           f"on {a.workers} free cores the wall would be about {cpu / a.workers:.1f} s)")

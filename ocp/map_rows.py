@@ -32,8 +32,9 @@ from .solution_map import (NOT_REACHED, PointOutput, _grid_position, _march, _ou
                            case_value, point_params, table_row)
 from .solve import GaitProblem
 
-#: Re-seeding rounds from neighbouring rows after the first pass (see the module docstring).
-RESEED_ROUNDS = 3
+#: Re-seeding rounds from neighbouring rows after the first pass (see the module docstring);
+#: each round reaches one row further, and a round only re-solves rows with new seeds.
+RESEED_ROUNDS = 100
 #: Grid steps along a row a warm start may come from (2: a march steps over one failed point).
 REACH = 2.0
 #: IPOPT iteration cap of the warm (continuation) solves: a neighbour's solution converges in
@@ -75,6 +76,10 @@ class RowTask:
         solve only when that fails).
     stability : bool
         Add the return-map eigenvalue columns.
+    probe : int
+        0: off.  N: in every N-th row, a cold solve at every N-th x index the march did not
+        reach (islands of periodic gaits), marched from where it solves; the re-seeding rounds
+        then carry an island to the other rows.
     """
 
     case: dict
@@ -93,6 +98,7 @@ class RowTask:
     todo: tuple | None = None
     seeds: tuple = ()
     centre: tuple | None = None
+    probe: int = 0
     stability: bool = True
 
 
@@ -141,6 +147,8 @@ def solve_row(task: RowTask) -> list[dict[str, Any]]:
                        key=lambda p: min((abs(p[0] - s[0]) for s in task.seeds), default=0))
     results.update(_march(problem, grid, order, solved, False, ipopt=WARM_IPOPT,
                           reach=1.0 if task.todo is not None else REACH))
+    if task.todo is None and task.probe and task.j % task.probe == 0:
+        results.update(_probe(problem, grid, results, task.probe))
     gq = c.gait_quantity or "apex_speed"
     rows = []
     points = range(xv.size) if task.todo is None else task.todo
@@ -151,6 +159,26 @@ def solve_row(task: RowTask) -> list[dict[str, Any]]:
                               results.get((i, 0)), gq, task.names, task.leg, task.scale,
                               task.extra, stability=task.stability, not_reached=True))
     return rows
+
+
+def _probe(problem: GaitProblem, grid: Mapping[tuple[int, int], tuple], results: dict,
+           every: int) -> dict[tuple[int, int], tuple]:
+    """Cold solves at every ``every``-th x index the row's march did not reach (islands of
+    periodic gaits not connected to the seed's along this row), and a march from each that
+    solves.  Returns the new attempts."""
+    out: dict[tuple[int, int], tuple] = {}
+    nx = len(grid)
+    for i in range(0, nx, every):
+        if (i, 0) in results or (i, 0) in out:
+            continue
+        t = time.perf_counter()
+        res = problem.solve(*grid[(i, 0)], homotopy=False)
+        out[(i, 0)] = (res, "probe", 1, time.perf_counter() - t)
+        if res.solved:
+            order = [p for p in _outward(nx, 1, i, 0.0) if p not in results and p not in out]
+            out.update(_march(problem, grid, order, {(float(i), 0.0): res}, False,
+                              ipopt=WARM_IPOPT, reach=REACH))
+    return out
 
 
 def _reseeds(table: dict[tuple[int, int], dict], nx: int, ny: int,

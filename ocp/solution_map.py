@@ -304,7 +304,7 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
                  leg: str | None = None, options: Mapping[str, Any] | None = None,
                  cold_retry: bool | str = "auto", time_budget_s: float | None = None,
                  workers: int | None = None, stability: bool = False,
-                 progress: bool = False) -> pd.DataFrame:
+                 progress: bool = False, probe: int = 0) -> pd.DataFrame:
     """Solve the periodic gait at every grid point over two quantities (thesis Fig. 3.9).
 
     Parameters
@@ -348,6 +348,10 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
         ``stable`` (all |eigenvalue| < 1), :func:`slipfit.models.stability.return_map_eigenvalues`.
     progress : bool
         A tqdm progress bar on stderr (row-parallel mode).
+    probe : int
+        Row-parallel mode: 0 (default) continues only from each row's seed and its neighbours;
+        N > 0 also cold-solves every N-th point of every N-th row that the continuation did not
+        reach, to find islands of periodic gaits (other branches; costs time).
 
     Returns
     -------
@@ -392,7 +396,7 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
     x0, y0 = case_value(c, xn), case_value(c, yn)
     if workers is not None:
         return _row_parallel(mc, c, (xn, xv), (yn, yv), (x0, y0), names, leg, scale, extra,
-                             options, cold_retry, workers, stability, progress, t0)
+                             options, cold_retry, workers, stability, progress, t0, probe)
     problem = GaitProblem(mc, options=options)
     u0, v0 = _grid_position(x0, xv), _grid_position(y0, yv)
     seed = problem.solve()
@@ -413,7 +417,7 @@ def _row_parallel(mc: dict, c: Case, x: tuple[str, np.ndarray], y: tuple[str, np
                   case_point: tuple[float, float], names: list[str], leg: str,
                   scale: Scale | None, extra: Mapping[str, PointOutput],
                   options: Mapping[str, Any] | None, cold_retry: bool | str, workers: int,
-                  stability: bool, progress: bool, t0: float) -> pd.DataFrame:
+                  stability: bool, progress: bool, t0: float, probe: int = 0) -> pd.DataFrame:
     """The ``workers`` mode of :func:`solution_map` (:mod:`slipfit.ocp.map_rows`)."""
     from .map_rows import RowTask, row_map
 
@@ -424,7 +428,7 @@ def _row_parallel(mc: dict, c: Case, x: tuple[str, np.ndarray], y: tuple[str, np
     task = RowTask(case=mc, j=0, xn=xn, xv=tuple(map(float, xv)), yn=yn, yv=tuple(map(float, yv)),
                    x0=case_point[0], names=tuple(names), leg=leg, scale=scale, extra=dict(extra),
                    options=dict(options) if options else None, cold_retry=cold_retry,
-                   stability=stability)
+                   stability=stability, probe=int(probe))
     rows, facts = row_map(task, yv.size, workers, progress=progress)
     return map_frame(rows, names, extra, scale, attrs={
         "x": xn, "y": yn, "leg": leg, "case_point": case_point, "gait_quantity": c.gait_quantity,

@@ -90,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidInput(f"--over needs exactly two NAME=lo:hi:n axes, got {len(args.over)}")
     if args.workers is not None and args.workers < 1:
         raise InvalidInput(f"--workers {args.workers}: must be >= 1")
+    if args.probe < 0:
+        raise InvalidInput(f"--probe {args.probe}: must be >= 0 (0: off)")
     axes = [parse_over(t) for t in args.over]
     if args.case.startswith("builtin:"):
         cname = args.case.split(":", 1)[1]
@@ -108,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     workers = args.workers or default_workers()
     (xn, xv, _), (yn, yv, _) = axes
     df = solution_map(case, x=(xn, xv), y=(yn, yv), output="speed", workers=workers,
-                      stability=True, progress=not args.no_progress)
+                      stability=True, progress=not args.no_progress, probe=args.probe)
     for name in (xn, yn):
         if _is_angle(name):
             df[f"{name}_deg"] = np.degrees(df[name])
@@ -148,6 +150,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--workers", type=int, default=None,
                    help="processes (default: the cores available)")
     p.add_argument("--out", default="MAP", metavar="MAP/", help="output folder (default MAP)")
+    p.add_argument("--probe", type=int, default=0, metavar="N",
+                   help="also cold-solve every N-th unreached point of every N-th row, to find "
+                        "islands of periodic gaits the continuation cannot reach (slower; "
+                        "default 0: off)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p
