@@ -5,8 +5,26 @@ independent single cold solves.
 
 Run: ``nice -n 19 python benchmarks/bench_map.py [--n 40] [--workers 2] [--no-serial]``
 
-Measured (2026-12-22, 2 shared cores, niced; see the report of the map branch):
-    (filled in below from the run)
+Measured 2026-12-22 on the 2 shared cores (load average 3.5-7 from other jobs: wall times are
+inflated, the CPU seconds are not), niced, 40 x 40 = 1600 points, 2 workers:
+
+- ``--no-serial`` (probe off): wall 81.8 s, CPU 88.7 s (this process + workers; ~44 s of wall on 2
+  free cores), 711 periodic, 71 stable; re-seeded per round [33, 26, 22].  20 random points vs
+  independent cold single solves: 18/20 same status (the 2 others: ``not_reached`` at k~ 43.3,
+  15 deg and 40.8, 15.3 deg, where a cold solve finds a gait of an island the continuation does
+  not reach), 9 points solved by both on the same branch agree to 1.2e-7 (apex dx, y, vx and
+  speed), 1 point solved on another fixed point of the same parameters (apex y differs).
+- ``--no-serial --probe 8``: wall 93.6 s, CPU 134.4 s (~67 s on 2 free cores), 871 periodic, 74
+  stable; 20/20 same status, 11 on the same branch agree to 1.2e-7, 1 on another branch.
+- Serial outward march (``solution_map`` without ``workers``) on the same 40 x 40: killed
+  unfinished after 19.5 min of wall (the row-parallel run just before it: 159 s at a similar
+  load), so the ratio serial / row-parallel is > 7 here; on 12 x 12 (``--n 12``): serial 47.3 s,
+  row-parallel 25.6 s, ratio 1.85 (serial: 75 periodic, row-parallel 69; 20/20 same status,
+  max difference 3.8e-10).
+- The issue's target (<= 20 s on 2 cores) is NOT met: ~44 s of CPU per core.  Where the time
+  goes (cProfile, one process): simulations ~38 % (each verification re-simulation and the 4
+  of each return-map Jacobian record the whole trajectory: ~70 ms of eigenvalues per periodic
+  point), IPOPT ~40 %, the SPEC outputs of each point ~8 %.
 """
 from __future__ import annotations
 
