@@ -28,12 +28,10 @@ import math
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import casadi as ca
 import numpy as np
-import pandas as pd
-from scipy.integrate import solve_ivp
 
 from . import integrate
 from .integrate import EventSpec, PhaseIntegrator, SimulationFailure
@@ -44,6 +42,9 @@ from .params import ModelConfig, Params
 from .schema import validate
 from .status import Status
 from .units import Scale
+
+if TYPE_CHECKING:  # pandas is imported by the two methods returning a DataFrame (start-up time)
+    import pandas as pd
 
 NEWTON_TOL = 1e-13
 """Absolute tolerance on each algebraic residual |g| (in the residual's unit: rad for tan,
@@ -216,6 +217,8 @@ class PhaseEvaluator:
 # --------------------------------------------------------------------------------------------
 
 N_UNIFORM = 200
+#: Attributes of :class:`Phase` computed on first use for the ``rk`` method.
+LAZY_FIELDS = ("t", "com", "cop", "cop_speed", "fx", "fy", "length", "residual", "energy")
 """Uniform samples per phase added to the solver's own steps in the dense trajectories."""
 
 
@@ -262,6 +265,28 @@ class Phase:
     _ev: Any = field(default=None, repr=False)
     _dense: Any = field(default=None, repr=False)
 
+    def __getattr__(self, name: str) -> Any:
+        # the recorded samples of an ``rk`` phase are computed on first use (LAZY_FIELDS): a
+        # gait that is only checked (events, apexes, periodicity) never pays for them
+        if name in LAZY_FIELDS:
+            fill = self.__dict__.get("_fill")
+            if fill is not None:
+                self.__dict__["_fill"] = None
+                fill(self)
+                return self.__dict__[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """(start, end) time of the phase, without computing its samples."""
+        s = self.__dict__.get("_span")
+        return s if s is not None else (float(self.t[0]), float(self.t[-1]))
+
+    @property
+    def recorded(self) -> bool:
+        """Whether the samples (``t``, ``com``, ``fy``, ...) have been computed."""
+        return self.__dict__.get("_fill") is None
+
     def at(self, t: float) -> dict[str, Any]:
         """Everything of :meth:`PhaseEvaluator.aux` plus the state ``xd`` at time ``t`` (dense output)."""
         if self._dense is not None:
@@ -269,8 +294,25 @@ class Phase:
         xd = self._sol.sol(float(t))
         return self._ev.aux(xd) | {"xd": xd}
 
+    def at_many(self, ts: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`at` at many times: ``{name: array (rows, len(ts))}`` (one call for ``rk``)."""
+        if self._dense is not None and hasattr(self._dense, "many"):
+            return self._dense.many(ts)
+        cols = [self.at(t) for t in np.asarray(ts, dtype=float)]
+        return {n: np.column_stack([np.atleast_1d(c[n]) for c in cols]) for n in cols[0]}
+
     def truncate(self, t_end: float) -> None:
         """Drop samples after ``t_end`` (the final apex) and end exactly there."""
+        fill = self.__dict__.get("_fill")
+        if fill is not None:  # not recorded yet: truncate once recorded
+            def filled(ph: "Phase", fill=fill) -> None:
+                fill(ph)
+                ph.truncate(t_end)
+
+            self.__dict__["_fill"] = filled
+            self.__dict__["_span"] = (self.span[0], float(t_end))
+            return
+        self.__dict__.pop("_span", None)
         keep = self.t < t_end - 1e-14
         last = self.at(t_end)
         for name in ("cop", "cop_speed", "fx", "fy", "length", "residual"):
@@ -391,6 +433,8 @@ class Gait:
         Columns: ``t`` (from TD), ``fx``, ``fy`` (body weights), ``power`` = Fx vx + Fy vy and
         ``power_y`` = Fy vy (m g sqrt(g l0)), ``cop`` = p - p(TD) (l0), ``cop_speed`` (sqrt(g l0)).
         """
+        import pandas as pd
+
         if leg not in self.config.legs:
             raise ValueError(f"leg {leg!r} is not one of {self.config.legs}")
         rows = []
@@ -412,6 +456,8 @@ class Gait:
 
     def trajectory(self) -> pd.DataFrame:
         """The whole run: t, x, y, vx, vy, phase, stance, energy and per leg cop_/fx_/fy_<leg>."""
+        import pandas as pd
+
         rows = []
         for ph in self.phases:
             d: dict[str, Any] = {"t": ph.t, "x": ph.com[0], "y": ph.com[1], "vx": ph.com[2],
@@ -502,6 +548,14 @@ class _RKDense:
         return {n: d[n].copy() for n in ("length", "cop", "cop_speed", "grf", "energy", "alg",
                                          "za", "xd")}
 
+    def many(self, ts: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`__call__` at every time of ``ts`` in ONE CasADi call: ``{name: (rows, n)}``."""
+        T = self.T
+        ts = np.asarray(ts, dtype=float)
+        k = np.clip(np.searchsorted(T, ts, "right") - 1, 0, T.size - 1)
+        out = self.integ.dense_many(self.X[:, k], self.Z[:, k], ts - T[k])
+        return {n: out[s] for n, s in self.integ.lay.items()}
+
 
 def _event(fun, terminal: bool, direction: float):
     fun.terminal = terminal
@@ -572,6 +626,8 @@ class _Simulator:
                          float(a["cop_speed"][0]), st.theta_td)
 
     def _run(self, ev: PhaseEvaluator, xd0: np.ndarray, t0: float, events: list):
+        from scipy.integrate import solve_ivp  # the "dop853" method only (start-up time)
+
         try:
             sol = solve_ivp(ev.rhs, (t0, t0 + self.max_time), xd0, method="DOP853",
                             rtol=self.rtol, atol=self.atol, events=events, dense_output=True)
@@ -611,25 +667,39 @@ class _Simulator:
 
     def _record_rk(self, kind: str, stances: list[_Stance], step: int,
                    sol: integrate.PhaseResult, ev: PhaseEvaluator) -> Phase:
+        """The phase of an ``rk`` run.  Its samples (a uniform grid plus the solver steps, one
+        dense call) are computed when first used, except under an algebraic COP law, where they
+        are computed now: the law's residual on them is part of the check that the gait walks."""
         integ = sol.integ
         T, X, Z = sol.t, sol.y, sol.z
-        t = np.union1d(T, np.linspace(T[0], T[-1], N_UNIFORM))
-        k = np.clip(np.searchsorted(T, t, "right") - 1, 0, T.size - 1)
-        out = integ.dense_many(X[:, k], Z[:, k], t - T[k])
-        lay = integ.lay
-        if self.alg:
-            res = out[lay["res"]]
-            if not np.all(res < NEWTON_TOL):
-                raise SimulationFailure(f"Newton failed on the algebraic COP law {ev.where} "
-                                        f"(|g| = {np.nanmax(res):.3g} on the recorded trajectory)")
-        rows = lambda name: out[lay[name]]
-        per = lambda m: {s.leg: m[i].copy() for i, s in enumerate(stances)}
-        grf = rows("grf")
-        ph = Phase(kind, tuple(s.leg for s in stances), step, t, rows("xd")[:4].copy(),
-                   per(rows("cop")), per(rows("cop_speed")), per(grf[0::2]), per(grf[1::2]),
-                   per(rows("length")), per(rows("alg")) if self.alg else {},
-                   rows("energy")[0].copy(), {s.leg: s.p_td for s in stances},
-                   {s.leg: s.theta_td for s in stances}, None, ev, _RKDense(integ, T, X, Z))
+        alg, where = self.alg, ev.where
+
+        def fill(ph: Phase) -> None:
+            t = np.union1d(T, np.linspace(T[0], T[-1], N_UNIFORM))
+            k = np.clip(np.searchsorted(T, t, "right") - 1, 0, T.size - 1)
+            out = integ.dense_many(X[:, k], Z[:, k], t - T[k])
+            lay = integ.lay
+            if alg:
+                res = out[lay["res"]]
+                if not np.all(res < NEWTON_TOL):
+                    raise SimulationFailure(f"Newton failed on the algebraic COP law {where} "
+                                            f"(|g| = {np.nanmax(res):.3g} on the recorded trajectory)")
+            rows = lambda name: out[lay[name]]
+            per = lambda m: {s.leg: m[i].copy() for i, s in enumerate(stances)}
+            grf = rows("grf")
+            ph.__dict__.update(t=t, com=rows("xd")[:4].copy(), cop=per(rows("cop")),
+                               cop_speed=per(rows("cop_speed")), fx=per(grf[0::2]), fy=per(grf[1::2]),
+                               length=per(rows("length")), residual=per(rows("alg")) if alg else {},
+                               energy=rows("energy")[0].copy())
+
+        ph = Phase.__new__(Phase)
+        ph.__dict__.update(kind=kind, legs=tuple(s.leg for s in stances), step=step,
+                           p_td={s.leg: s.p_td for s in stances},
+                           theta_td={s.leg: s.theta_td for s in stances}, _sol=None, _ev=ev,
+                           _dense=_RKDense(integ, T, X, Z), _fill=fill,
+                           _span=(float(T[0]), float(T[-1])))
+        if alg:
+            ph.t  # noqa: B018 - recorded now (see the docstring)
         self.phases.append(ph)
         return ph
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import time
+from pathlib import Path
 from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
@@ -20,10 +21,12 @@ from slipfit.models.schema import validate
 from slipfit.models.simulate import Gait, event_mismatch, simulate
 from slipfit.models.status import Status
 
+from . import atlas
+from . import nlpcache
 from .guess import initial_point
 from .homotopy import homotopy_solve
 from .phases import phase_plan
-from .simguess import find_walking_start, guess_from_gait
+from .simguess import GIVEN_APEX, find_walking_start, guess_from_gait
 from .transcription import GaitNLP, ObjectiveHook
 
 #: Shooting intervals per phase a mesh may have (``n_intervals``, ``min_intervals``,
@@ -35,6 +38,10 @@ MESH_LIMITS = (1, 200)
 #: How far outside the verification tolerances a converged solve may be and still count as
 #: :meth:`GaitProblem.converged` (the mesh's discretisation error, not a different gait).
 NEAR_TOLERANCE = 100.0
+
+#: Where a solve's initial guess came from (``GaitResult.guess``): a warm start, a gait the
+#: caller gave, the CASE's apex, the nearest atlas gait, the apex-height scan.
+GUESS_SOURCES = ("warm", "given", "apex", "atlas", "scan")
 
 SOLVED_IPOPT = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Feasible_Point_Found")  # all still verified
 INFEASIBLE_IPOPT = ("Infeasible_Problem_Detected", "Restoration_Failed",
@@ -120,16 +127,25 @@ def build_nlp(case: Case, free: list[tuple[str, str]], gait_free: bool, mesh: li
               opts: SolveOptions, hook: ObjectiveHook | None = None, hook_key: Any = None) -> GaitNLP:
     """A cached :class:`GaitNLP` for this structure (laws, free set, mesh, hook, and the
     registered parameter names: an NLP declares every registered parameter, so one built while a
-    user's law was registered must not serve a case after the law is unregistered)."""
+    user's law was registered must not serve a case after the law is unregistered).  Not in this
+    process's cache, it is loaded from the disk cache or built and stored there
+    (:func:`slipfit.ocp.nlpcache.cached_nlp`; ``nlp.cache_note`` says why it was not used)."""
     first = case.apex.leg if case.apex is not None else case.config.legs[0]
     key = (case.config, tuple(free), case.gait_quantity, gait_free, tuple(mesh), opts.degree,
            opts.scheme, first, hook_key if hook is not None else None, opts.regularisation,
            tuple(PARAM_SPECS))
     nlp = _NLP_CACHE.get(key)
     if nlp is None:
-        nlp = GaitNLP(case.config, free, gait_quantity=case.gait_quantity, gait_free=gait_free,
-                      n_intervals=mesh, degree=opts.degree, scheme=opts.scheme,
-                      objective_hook=hook, first_leg=first, regularisation=opts.regularisation)
+        kw = dict(gait_quantity=case.gait_quantity, gait_free=bool(gait_free),
+                  n_intervals=[int(n) for n in mesh], degree=int(opts.degree), scheme=opts.scheme,
+                  first_leg=first, regularisation=float(opts.regularisation))
+        structure = None  # the disk cache (slipfit.ocp.nlpcache): NLPs without a hook, own laws
+        if hook is None and nlpcache.storable(case.config):
+            structure = {"config": case.config.to_dict(), "free": [list(f) for f in free], **kw,
+                         "param_names": list(PARAM_SPECS)}
+        nlp = nlpcache.cached_nlp(
+            structure, lambda: GaitNLP(case.config, free, objective_hook=hook, **kw),
+            lambda functions, meta: GaitNLP.restore(functions, meta, case.config, free, **kw))
         if len(_NLP_CACHE) > 64:
             _NLP_CACHE.pop(next(iter(_NLP_CACHE)))
         _NLP_CACHE[key] = nlp
@@ -161,6 +177,7 @@ class GaitResult:
     objective: float | None = None
     notes: list[str] = field(default_factory=list)
     ipopt_wall_s: float = 0.0
+    guess: str = ""
 
     @property
     def solved(self) -> bool:
@@ -178,6 +195,7 @@ class GaitResult:
             "periodicity_residual": self.periodicity_residual,
             "solver": {"iterations": self.iterations, "wall_s": self.wall_s,
                        "ipopt_wall_s": self.ipopt_wall_s, "objective": self.objective,
+                       "initial_guess": self.guess,
                        "mesh": list(self.mesh)},
             "model": self.case.config.to_dict(),
             "free": list(self.case.free),
@@ -190,6 +208,14 @@ class GaitResult:
         if self.case.scale is not None:
             out["outputs_si"] = sim.get("outputs_si") if sim else None
         return out
+
+
+def _with_cache_note(result: GaitResult) -> GaitResult:
+    """``result`` with the note of its NLP's disk cache, if the cache could not be used."""
+    note = getattr(result.nlp, "cache_note", None)
+    if note and note not in result.notes:
+        result.notes.append(note)
+    return result
 
 
 def _event_error(nlp_events: list[dict], gait: Gait) -> float:
@@ -240,14 +266,38 @@ class GaitProblem:
                               f"{c.gait_quantity} was freed (kept closest to {c.gait_value:g})")
 
     # ------------------------------------------------------------------
-    def _walking_start(self, params: Params) -> tuple[Gait | None, str]:
-        """A forward simulation that walks over the NLP horizon (or None, with the reason)."""
+    def _walking_start(self, params: Params, gait_value: float | None = None, *,
+                       use_atlas: bool = True) -> tuple[Gait | None, str, str]:
+        """A forward simulation that walks over the NLP horizon (or None), the report, and
+        where it came from (:data:`GUESS_SOURCES`).
+
+        A given apex is simulated first; else the nearest gaits of the atlas
+        (:mod:`slipfit.ocp.atlas`) with these parameters; the apex-height scan is the fallback."""
         c = self.case
+        gv = c.gait_value if gait_value is None else gait_value
         leg = c.apex.leg if c.apex is not None else c.config.legs[0]
-        kw = {c.gait_quantity: c.gait_value}
-        return find_walking_start(c.config, params, 1 if c.config.symmetric else 2, leg=leg,
-                                  apex_speed=kw.get("apex_speed"), energy=kw.get("energy"),
-                                  apex=c.apex)
+        steps = 1 if c.config.symmetric else 2
+        tried = ""
+        if c.apex is None and use_atlas:
+            near = atlas.nearest(c.config, params, leg, c.gait_quantity, gv)
+            for gait, dist in near:
+                a = atlas.start_apex(gait, c.config, leg, c.gait_quantity, gv, params)
+                if a is None:
+                    continue
+                try:
+                    g = simulate(c.config, params, a, steps)
+                except ValueError:
+                    continue
+                if g.ok:
+                    return g, (f"initial guess: simulation from the apex of the nearest walking atlas "
+                               f"gait (distance {dist:.2f}, {Path(gait.source).name})"), "atlas"
+            tried = (f" (the {len(near)} nearest atlas gaits did not walk with these parameters)"
+                     if near else f" (the atlas has no gait of {atlas.structure_name(c.config)})")
+        kw = {c.gait_quantity: gv}
+        g, report = find_walking_start(c.config, params, steps, leg=leg,
+                                       apex_speed=kw.get("apex_speed"), energy=kw.get("energy"),
+                                       apex=c.apex)
+        return g, report + tried, "apex" if report == GIVEN_APEX else "scan"
 
     def converged(self, result: GaitResult) -> bool:
         """``result`` is solved, or IPOPT converged and its re-simulation walks the same gait,
@@ -289,7 +339,7 @@ class GaitProblem:
               warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
               guess_gait: Gait | None = None, warm_duals: bool = True,
               homotopy: bool = True, ipopt: Mapping[str, Any] | None = None,
-              refinements: int | None = None) -> GaitResult:
+              refinements: int | None = None, use_atlas: bool = True) -> GaitResult:
         """Solve for ``params`` (default: the case's) and ``gait_value``.
 
         ``warm``: start from that result (primal and, with ``warm_duals``, dual values and IPOPT's
@@ -299,25 +349,40 @@ class GaitProblem:
         solve only (on top of the problem's), e.g. a tighter ``max_wall_time``.  ``refinements``:
         mesh doublings allowed for this solve (default: the options' ``max_refinements``; 0 for
         an exploratory solve whose result is only a warm start, see :meth:`converged`).
+        ``use_atlas``: a cold start from the nearest atlas gait (:mod:`slipfit.ocp.atlas`), the
+        apex-height scan if that fails; False: the scan only.
         """
         res = self.solve_once(params, gait_value, warm=warm, hook_values=hook_values,
                           guess_gait=guess_gait, warm_duals=warm_duals, ipopt=ipopt,
-                          refinements=refinements)
+                          refinements=refinements, use_atlas=use_atlas)
+        if not res.solved and res.guess == "atlas":
+            # the atlas start did not lead to a verified gait: the apex-height scan's start
+            scan = self.solve_once(params, gait_value, hook_values=hook_values, ipopt=ipopt,
+                                   refinements=refinements, use_atlas=False)
+            scan.notes.append(f"from the atlas start: {res.status} ({res.message}); "
+                              f"solved from the apex-height scan's start instead"
+                              if scan.solved else f"from the atlas start: {res.status} ({res.message})")
+            scan.wall_s += res.wall_s
+            res = scan
         if res.solved or warm is not None or not homotopy:
-            return res
+            return _with_cache_note(res)
         alt = homotopy_solve(self, params or self.case.params,
-                             self.case.gait_value if gait_value is None else gait_value, hook_values)
+                             self.case.gait_value if gait_value is None else gait_value, hook_values,
+                             use_atlas=use_atlas)
         if alt is not None and alt.solved:
             alt.notes.append(f"direct solve: {res.status} ({res.message}); solved by homotopy")
             alt.wall_s += res.wall_s
-            return alt
-        return res
+            return _with_cache_note(alt)
+        return _with_cache_note(res)
 
     def solve_once(self, params: Params | None = None, gait_value: float | None = None, *,
                    warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
                    guess_gait: Gait | None = None, warm_duals: bool = True,
-                   ipopt: Mapping[str, Any] | None = None, refinements: int | None = None) -> GaitResult:
-        """:meth:`solve` without the homotopy fallback (mesh refinement included)."""
+                   ipopt: Mapping[str, Any] | None = None, refinements: int | None = None,
+                   use_atlas: bool = True) -> GaitResult:
+        """:meth:`solve` without the homotopy fallback (mesh refinement included).
+
+        ``use_atlas``: start a cold solve from the nearest atlas gait (False: apex-height scan)."""
         c = self.case
         params = params or c.params
         gv = c.gait_value if gait_value is None else gait_value
@@ -332,14 +397,15 @@ class GaitProblem:
             if not warm_duals:
                 lam_x0 = lam_g0 = None
             gait0 = warm.gait
+            source = "warm"
         else:
-            gait0 = guess_gait
+            gait0, source = guess_gait, "given"
             if gait0 is None:
-                gait0, report = self._walking_start(params)
+                gait0, report, source = self._walking_start(params, gv, use_atlas=use_atlas)
                 notes.append(report)
                 if gait0 is None:
                     return GaitResult(Status.INFEASIBLE, f"no initial guess: {report}", c, params,
-                                      wall_s=time.perf_counter() - t_start, notes=notes)
+                                      wall_s=time.perf_counter() - t_start, notes=notes, guess=source)
             guess = guess_from_gait(gait0, self.plan)
             mesh = mesh_for(params, [p.T for p in guess.phases], opts)
             nlp = build_nlp(c, self.free, self.gait_free, mesh, opts, self.hook, self.hook_key)
@@ -370,7 +436,7 @@ class GaitProblem:
             common = dict(case=c, params=sparams, iterations=iterations, mesh=list(mesh), nlp=nlp, x=x,
                           lam_x=np.array(sol["lam_x"]).ravel(), lam_g=np.array(sol["lam_g"]).ravel(),
                           objective=float(sol["f"]), nlp_values={k: values[k] for k in ("outputs", "events")},
-                          notes=notes, ipopt_wall_s=ipopt_wall)
+                          notes=notes, ipopt_wall_s=ipopt_wall, guess=source)
             if status_ipopt not in SOLVED_IPOPT:
                 viol = nlp.violations(g)
                 where = "; ".join(f"{n} (by {v:.2e})" for n, v in viol[:4]) or "no constraint group violated"

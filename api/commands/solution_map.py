@@ -23,6 +23,7 @@ from slipfit.models.jsonio import write_json
 from slipfit.models.paramspec import PARAM_SPECS
 from slipfit.ocp.cases import ALL_CASES as builtin_cases
 
+from . import HELP
 from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_dir, load_json
 
 _SPEC = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z0-9_]+)?)=([^:]+):([^:]+):([^:]+)$")
@@ -135,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Register ``slipfit map``."""
     p = subparsers.add_parser(
-        "map", help="solution map over two quantities (thesis Fig. 3.9): periodic, stable, speed",
+        "map", help=HELP["map"],
         description="Solve the periodic gait of a CASE at every point of a grid over two "
                     "quantities by warm-started continuation along rows, in parallel over rows; "
                     "writes MAP/map.csv, map.json and map.png (periodic or not, stability from "
