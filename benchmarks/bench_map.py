@@ -8,6 +8,17 @@ Run: ``nice -n 19 python benchmarks/bench_map.py [--n 40] [--workers 2] [--no-se
 Measured 2026-12-22 on the 2 shared cores (load average 3.5-7 from other jobs: wall times are
 inflated, the CPU seconds are not), niced, 40 x 40 = 1600 points, 2 workers:
 
+After merging main (lazy rk recording) and with re-seeding until no round solves more:
+
+- ``--no-serial``: wall 87.5 s, CPU 88.1 s (~44 s on 2 free cores), 835 periodic, 68 stable;
+  19 re-seeding rounds.  20 random points vs independent cold single solves: 20/20 same status,
+  10 solved by both on the same branch agree to 6.4e-8 (apex dx, y, vx and speed), 2 solved on
+  another fixed point of the same parameters (apex y differs by > 1e-3; fixed energy admits
+  more than one periodic gait).  ``slipfit map builtin:geyer_2006 --over k=10:60:40
+  td_angle=15:25:40 --workers 2``: 835 of 1600 periodic, 74 stable, 110.7 s wall (loaded).
+
+Before (3 re-seeding rounds at most):
+
 - ``--no-serial`` (probe off): wall 81.8 s, CPU 88.7 s (this process + workers; ~44 s of wall on 2
   free cores), 711 periodic, 71 stable; re-seeded per round [33, 26, 22].  20 random points vs
   independent cold single solves: 18/20 same status (the 2 others: ``not_reached`` at k~ 43.3,
