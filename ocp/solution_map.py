@@ -334,6 +334,7 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
         guess, no homotopy): always (True), never (False), or only when no solved point lies within
         one grid step ("auto", the default: a point next to a solved one that fails from it is
         taken as outside the region of periodic gaits, which saves most of the time of a map).
+        Serial march only: the row-parallel mode cold-solves only its row seeds (and probes).
     time_budget_s : float, optional
         Start no solve after this many seconds (wall time); points not reached get status
         ``"skipped"``.  Each solve takes ~0.05 s (symmetric fixed pivot) to seconds
