@@ -16,6 +16,8 @@ After merging main (lazy rk recording) and with re-seeding until no round solves
   another fixed point of the same parameters (apex y differs by > 1e-3; fixed energy admits
   more than one periodic gait).  ``slipfit map builtin:geyer_2006 --over k=10:60:40
   td_angle=15:25:40 --workers 2``: 835 of 1600 periodic, 74 stable, 110.7 s wall (loaded).
+- ``--no-serial --probe 8``: wall 113.2 s, CPU 114.0 s (~57 s on 2 free cores), 872 periodic,
+  68 stable; the same 20-point agreement (20/20 status, 6.4e-8, 2 on another branch).
 
 Before (3 re-seeding rounds at most):
 
