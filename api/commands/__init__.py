@@ -25,6 +25,8 @@ class Subcommand(NamedTuple):
 SUBCOMMANDS = (
     Subcommand("simulate", "simulate", "simulate a CASE from its apex state (no solving)"),
     Subcommand("solve", "solve", "find the periodic gait of a CASE (multi-phase NLP, IPOPT), verified"),
+    Subcommand("map", "solution_map", "solution map over two quantities (thesis Fig. 3.9): periodic "
+                                      "or not, stable or not, walking speed"),
     Subcommand("ingest", "ingest", "lab files of one trial -> subject JSON (SPEC sec. 9)"),
     Subcommand("ingest-dir", "ingest_dir", "a lab folder of trials -> subjects, a tidy table for "
                                            "slipfit cohort, and per-condition mean +- SD subjects"),

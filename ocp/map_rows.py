@@ -1,0 +1,299 @@
+"""Row-parallel continuation of a solution map (the ``workers`` mode of
+:func:`slipfit.ocp.solution_map.solution_map`).
+
+Each grid row (fixed y, e.g. ``td_angle``) is one task: a cold solve (forward-simulation guess,
+homotopy fallback) at the x grid value nearest the case's own, then a march outward along x in
+both directions, every point warm-started from the nearest solved one of the row (the same
+:func:`~slipfit.ocp.solution_map._march` as the serial map, on a one-row grid).  Rows run on the
+package's process pool (:func:`slipfit.ocp.pool.process_map`; ``workers=1``: in this process).
+
+Re-seeding: a row's march can lose the branch (its seed is outside the region of periodic gaits,
+or a warm start fails across a fold).  After all rows are done, every unsolved point whose
+neighbouring row (j - 1 or j + 1) is solved at an x within one grid step is retried, warm-started
+from that neighbour's periodic gait (re-simulated from its apex and interpolated onto this
+row's NLP), and the row marches on from every point solved so; this repeats until a round
+solves nothing new (at most ``reseed_rounds``).  Every point reported solved is verified by
+re-simulation (:class:`~slipfit.ocp.solve.GaitProblem`).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any, Iterator, Mapping, Sequence
+
+import numpy as np
+
+from slipfit.models.case import ApexState, parse_case
+from slipfit.models.simulate import simulate
+from slipfit.models.units import Scale
+
+from .pool import ProcessPool
+from .solution_map import (NOT_REACHED, PointOutput, _grid_position, _march, _outward,
+                           case_value, point_params, table_row)
+from .solve import GaitProblem
+
+#: Re-seeding rounds from neighbouring rows after the first pass (see the module docstring);
+#: each round reaches one row further, and a round only re-solves rows with new seeds.
+RESEED_ROUNDS = 100
+#: Grid steps along a row a warm start may come from (2: a march steps over one failed point).
+REACH = 2.0
+#: IPOPT iteration cap of the warm (continuation) solves: a neighbour's solution converges in
+#: a handful of iterations; a point outside the region of periodic gaits then fails fast.
+WARM_IPOPT = {"max_iter": 60}
+#: Cold seeds tried per row (at the x nearest the case's, then at 1/4 and 3/4 of the row).
+SEEDS_PER_ROW = 3
+
+
+@dataclass(frozen=True)
+class RowTask:
+    """One grid row to solve (plain data: it pickles to a worker process).
+
+    Attributes
+    ----------
+    case : dict
+        The map's CASE (no free parameters).
+    j : int
+        Row index; ``y`` its value of quantity ``yn``.
+    xn, xv : str, tuple of float
+        The x quantity and its grid values.
+    yn, yv : str, tuple of float
+        The y quantity and all its grid values (the row's and its neighbours').
+    x0 : float
+        The case's own x value (the row's seed is the grid point nearest to it).
+    names, leg, scale, extra : outputs of each point (see ``solution_map``)
+    options : dict or None
+        :class:`~slipfit.ocp.solve.SolveOptions` fields.
+    cold_retry : bool or str
+        Unused: only the row seeds are cold solves (at most :data:`SEEDS_PER_ROW`); the march
+        warm-starts from solved points within :data:`REACH` grid steps.
+    todo : tuple of int or None
+        The x indices to solve (None: the whole row, from a cold seed).
+    seeds : tuple of (i, j_neighbour, apex dict, gait value, mesh)
+        Solved points of neighbouring rows to warm-start from (re-seeding rounds), with the
+        intervals per phase of their NLP (reused: no new NLP to build).
+    centre : (x, y, apex dict, mesh) or None
+        The case's own periodic gait: each row's seed is warm-started from it first (a cold
+        solve only when that fails).
+    stability : bool
+        Add the return-map eigenvalue columns.
+    probe : int
+        0: off.  N: in every N-th row, a cold solve at every N-th x index the march did not
+        reach (islands of periodic gaits), marched from where it solves; the re-seeding rounds
+        then carry an island to the other rows.
+    """
+
+    case: dict
+    j: int
+    xn: str
+    xv: tuple
+    yn: str
+    yv: tuple
+    x0: float
+    names: tuple
+    leg: str
+    scale: Scale | None
+    extra: Mapping[str, PointOutput] = field(default_factory=dict)
+    options: Mapping[str, Any] | None = None
+    cold_retry: bool | str = "auto"
+    todo: tuple | None = None
+    seeds: tuple = ()
+    centre: tuple | None = None
+    probe: int = 0
+    stability: bool = True
+
+
+def solve_row(task: RowTask) -> list[dict[str, Any]]:
+    """Solve one row (see the module docstring); returns its :func:`table_row` rows (only the
+    ``todo`` points in a re-seeding round)."""
+    c = parse_case(task.case)
+    problem = GaitProblem(task.case, options=task.options)
+    xv, yv = np.asarray(task.xv, float), np.asarray(task.yv, float)
+    y = float(yv[task.j])
+    grid = {(i, 0): point_params(c, {task.xn: xv[i], task.yn: y}) for i in range(xv.size)}
+    solved: dict[tuple[float, float], Any] = {}
+    results: dict[tuple[int, int], tuple] = {}
+    steps = 1 if c.config.symmetric else 2
+    if task.todo is None:
+        i0 = int(round(_grid_position(task.x0, xv)))
+        if task.centre is not None:  # warm from the case's own periodic gait
+            cx, cy, apex, mesh = task.centre
+            cparams, _ = point_params(c, {task.xn: cx, task.yn: cy})
+            gait = simulate(c.config, cparams, ApexState.from_dict(apex, c.config.legs), steps)
+            if gait.ok:
+                t = time.perf_counter()
+                seed = problem.solve(*grid[(i0, 0)], warm=problem.warm_point(gait, cparams, mesh),
+                                     warm_duals=False)
+                results[(i0, 0)] = (seed, "warm", 1, time.perf_counter() - t)
+                if seed.solved:
+                    solved[(float(i0), 0.0)] = seed
+        tries = [i0] + [i for i in (xv.size // 4, (3 * xv.size) // 4) if i != i0]
+        for i in tries[:SEEDS_PER_ROW] if not solved else ():
+            t = time.perf_counter()
+            seed = problem.solve(*grid[(i, 0)])
+            _, _, n0, w0 = results.get((i, 0), (None, None, 0, 0.0))
+            results[(i, 0)] = (seed, "cold", n0 + 1, w0 + time.perf_counter() - t)
+            if seed.solved:
+                i0 = i
+                solved[(float(i), 0.0)] = seed
+                break
+        order = [p for p in _outward(xv.size, 1, i0, 0.0) if p not in results]
+    else:
+        for i, jn, apex, gv, mesh in task.seeds:
+            params, _ = point_params(c, {task.xn: xv[i], task.yn: float(yv[jn])})
+            gait = simulate(c.config, params, ApexState.from_dict(apex, c.config.legs), steps)
+            if gait.ok:  # a neighbour row's gait, one row step away, on its NLP's mesh
+                solved[(float(i), 1.0)] = problem.warm_point(gait, params, mesh)
+        order = sorted(((i, 0) for i in task.todo),
+                       key=lambda p: min((abs(p[0] - s[0]) for s in task.seeds), default=0))
+    results.update(_march(problem, grid, order, solved, False, ipopt=WARM_IPOPT,
+                          reach=1.0 if task.todo is not None else REACH))
+    if task.todo is None and task.probe and task.j % task.probe == 0:
+        results.update(_probe(problem, grid, results, task.probe))
+    gq = c.gait_quantity or "apex_speed"
+    rows = []
+    points = range(xv.size) if task.todo is None else task.todo
+    for i in points:
+        if task.todo is not None and (i, 0) not in results:
+            continue  # a re-seeding round reports only what it attempted
+        rows.append(table_row(i, task.j, (task.xn, xv), (task.yn, yv), grid[(i, 0)],
+                              results.get((i, 0)), gq, task.names, task.leg, task.scale,
+                              task.extra, stability=task.stability, not_reached=True))
+    return rows
+
+
+def _probe(problem: GaitProblem, grid: Mapping[tuple[int, int], tuple], results: dict,
+           every: int) -> dict[tuple[int, int], tuple]:
+    """Cold solves at every ``every``-th x index the row's march did not reach (islands of
+    periodic gaits not connected to the seed's along this row), and a march from each that
+    solves.  Returns the new attempts."""
+    out: dict[tuple[int, int], tuple] = {}
+    nx = len(grid)
+    for i in range(0, nx, every):
+        if (i, 0) in results or (i, 0) in out:
+            continue
+        t = time.perf_counter()
+        res = problem.solve(*grid[(i, 0)], homotopy=False)
+        out[(i, 0)] = (res, "probe", 1, time.perf_counter() - t)
+        if res.solved:
+            order = [p for p in _outward(nx, 1, i, 0.0) if p not in results and p not in out]
+            out.update(_march(problem, grid, order, {(float(i), 0.0): res}, False,
+                              ipopt=WARM_IPOPT, reach=REACH))
+    return out
+
+
+def _reseeds(table: dict[tuple[int, int], dict], nx: int, ny: int,
+             tried: set[tuple[int, int, int]]) -> dict[int, tuple[tuple, tuple]]:
+    """Per row j: (unsolved x indices, seeds from the neighbouring rows not tried before)."""
+    out: dict[int, tuple[tuple, tuple]] = {}
+    for j in range(ny):
+        todo = tuple(i for i in range(nx) if not table[(i, j)]["solved"])
+        if not todo:
+            continue
+        seeds = []
+        for jn in (j - 1, j + 1):
+            if not 0 <= jn < ny:
+                continue
+            for i in range(nx):
+                r = table[(i, jn)]
+                near = any(abs(i - t) <= 1 for t in todo)
+                if r["solved"] and near and (i, jn, j) not in tried:
+                    apex = {k[5:]: r[k] for k in r if k.startswith("apex_") and r[k] is not None}
+                    seeds.append((i, jn, apex, r["gait_value"], r.get("mesh") or None))
+        if seeds:
+            out[j] = (todo, tuple(seeds))
+    return out
+
+
+def row_map(task0: RowTask, ny: int, workers: int, *, progress: bool = True,
+            reseed_rounds: int = RESEED_ROUNDS) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """All rows of the map from the template ``task0`` (its ``j`` is ignored), on one process
+    pool of ``workers`` kept for every round (1: in this process).
+
+    Returns the table rows (one per grid point) and run facts (``reseeded``: points solved per
+    re-seeding round, ``workers``).
+    """
+
+    if workers == 1:
+        return _row_map(_centred(task0), ny, _Serial(), progress, reseed_rounds, workers)
+    with ProcessPool(min(workers, ny)) as pool:
+        pool.start(_warm_up)  # the workers import while this process solves the centre
+        return _row_map(_centred(task0), ny, pool, progress, reseed_rounds, workers)
+
+
+def _warm_up(_: Any) -> None:
+    """A worker's first task: its imports are done by unpickling this function."""
+
+
+def _centred(task: RowTask) -> RowTask:
+    """``task`` with the case's own periodic gait as ``centre`` (when it solves)."""
+    c = parse_case(task.case)
+    res = GaitProblem(task.case, options=task.options).solve()
+    if not res.solved:
+        return task
+    return replace(task, centre=(task.x0, case_value(c, task.yn), res.apex.to_dict(),
+                                 list(res.mesh)))
+
+
+class _Serial:
+    """:class:`~slipfit.ocp.pool.ProcessPool`'s ``map`` in this process."""
+
+    def map(self, fn, items):
+        for k, item in enumerate(items):
+            yield k, fn(item), None
+
+
+def _row_map(task0: RowTask, ny: int, pool: Any, progress: bool, reseed_rounds: int,
+             workers: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    from tqdm.auto import tqdm
+
+    nx = len(task0.xv)
+    table: dict[tuple[int, int], dict] = {}
+    tasks = [_with(task0, j=j) for j in range(ny)]
+    facts: dict[str, Any] = {"workers": workers, "reseeded": []}
+    with tqdm(total=nx * ny, desc="map rows", unit="pt", disable=not progress) as bar:
+        for _, rows in _run(tasks, pool):
+            for r in rows:
+                table[(r["i"], r["j"])] = r
+            bar.update(len(rows))
+            bar.set_postfix_str(f"solved {sum(r['solved'] for r in table.values())}")
+    tried: set[tuple[int, int, int]] = set()
+    for _ in range(reseed_rounds):
+        plan = _reseeds(table, nx, ny, tried)
+        if not plan:
+            break
+        tasks = [_with(task0, j=j, todo=todo, seeds=seeds) for j, (todo, seeds) in plan.items()]
+        for t in tasks:
+            tried.update((s[0], s[1], t.j) for s in t.seeds)
+        new = 0
+        with tqdm(total=sum(len(t.todo) for t in tasks), desc="map re-seed", unit="pt",
+                  disable=not progress) as bar:
+            for t, rows in _run(tasks, pool):
+                for r in rows:
+                    old = table[(r["i"], r["j"])]
+                    if r["solved"] or old["status"] == NOT_REACHED:
+                        r["start"] = "reseed"
+                        r["attempts"] += old.get("attempts", 0)
+                        r["wall_s"] += old.get("wall_s", 0.0)
+                        table[(r["i"], r["j"])] = r
+                        new += int(r["solved"])
+                    else:
+                        old["attempts"] = old.get("attempts", 0) + r.get("attempts", 0)
+                        old["wall_s"] = old.get("wall_s", 0.0) + r.get("wall_s", 0.0)
+                bar.update(len(t.todo))
+        facts["reseeded"].append(new)
+        if not new:
+            break
+    return [table[(i, j)] for j in range(ny) for i in range(nx)], facts
+
+
+def _with(task: RowTask, **changes: Any) -> RowTask:
+    return replace(task, **changes)
+
+
+def _run(tasks: Sequence[RowTask], pool: Any) -> Iterator[tuple[RowTask, list[dict[str, Any]]]]:
+    """Rows of each task as it finishes."""
+    for k, rows, exc in pool.map(solve_row, tasks):
+        if exc is not None:
+            raise RuntimeError(f"map row {tasks[k].j} failed in its worker: "
+                               f"{type(exc).__name__}: {exc}") from exc
+        yield tasks[k], rows
