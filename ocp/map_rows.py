@@ -39,7 +39,11 @@ RESEED_ROUNDS = 100
 REACH = 2.0
 #: IPOPT iteration cap of the warm (continuation) solves: a neighbour's solution converges in
 #: a handful of iterations; a point outside the region of periodic gaits then fails fast.
-WARM_IPOPT = {"max_iter": 60}
+#: Measured on a 16 x 16 builtin:geyer_2006 map (1 worker): solved points took 5 iterations
+#: (median; 90 %: 7); the failed ones 29 (infeasible) to 60 and 60 % of the map's time.  A cap of
+#: 12 made the map 1.6x faster (17.3 -> 10.6 s) and left 2 of 128 periodic points unsolved
+#: from their neighbours (31 and 36 iterations).
+WARM_IPOPT = {"max_iter": 12}
 #: Cold seeds tried per row (at the x nearest the case's, then at 1/4 and 3/4 of the row).
 SEEDS_PER_ROW = 3
 
