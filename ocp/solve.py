@@ -69,7 +69,10 @@ class SolveOptions:
         change).  It selects one gait when the free quantities are under-determined; a fit with
         its own objective sets it small so the fitted values are not biased.
     ipopt : dict
-        Extra IPOPT options.
+        Extra IPOPT options (given ones replace the default: MUMPS' permuting scaling off, a
+        weighted matching recomputed at every factorisation that on these KKT systems cost time
+        and iterations: builtin:asymmetric_omega2 from its cold start 18 instead of 28 IPOPT
+        iterations, IPOPT's part of a solve ~2x less on the built-in cases, issue #16).
     """
 
     n_intervals: int | None = None
@@ -82,7 +85,7 @@ class SolveOptions:
     regularisation: float = 1.0
     periodic_tol: float = 1e-6
     event_tol: float = 1e-5
-    ipopt: tuple = ()
+    ipopt: tuple = (("mumps_permuting_scaling", 0),)
 
     def __post_init__(self) -> None:
         lo, hi = MESH_LIMITS

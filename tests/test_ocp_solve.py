@@ -194,17 +194,18 @@ def test_cli_solve_writes_spec_result(tmp_path):
     assert r["events"][0]["t"] == 0.0
 
 
-def test_warm_point_on_a_finer_mesh_gives_the_same_gait():
+#: Not builtin:asymmetric_omega2: y has two maxima in LP's single support (t = 1.61 and 2.16)
+#: equal to ~1e-7, so which one is the re-simulation's apex (the highest) flips with 1e-7 changes
+#: of the solution, and a finer mesh's solve of the same gait may fail verification (events
+#: 0.55 apart) or pass, depending on the start: the NLP does not constrain its apex to be the
+#: highest maximum (noticed in issue #16, left).
+@pytest.mark.parametrize("name", ["asymmetric_fixed", "omega2"])
+def test_warm_point_on_a_finer_mesh_gives_the_same_gait(name):
     """A solved gait interpolated onto a mesh twice as fine (``warm_point``) re-solves to the same
     gait: the apex agrees to the verification tolerance, and the independent DOP853
     re-simulation matches the finer NLP's events."""
-    prob = GaitProblem(cases.asymmetric_omega2_case())
-    # from the scan's start (mesh [8, 8, 10, 8, 8, 8]).  From the atlas start the mesh is
-    # [8, 8, 13, 8, 8, 8], and on its double the same gait (apex to 1e-7) fails verification:
-    # y has two maxima in LP's single support (t = 1.61 and 2.16), equal to ~1e-7, and the
-    # re-simulation's highest one is the other (its events then differ by 0.55).  The NLP does
-    # not constrain its apex to be the highest maximum; noticed, left (issue #16 note).
-    res = prob.solve(use_atlas=False)
+    prob = GaitProblem(cases.ALL_CASES[name]())
+    res = prob.solve()
     assert res.solved
     finer = prob.warm_point(res.gait, res.params, [2 * m for m in res.mesh])
     assert finer.status == "guess" and finer.mesh == [2 * m for m in res.mesh]

@@ -114,6 +114,10 @@ FIT_SOLVE_DEFAULTS: dict[str, Any] = {"regularisation": FIT_REGULARISATION, "min
 #: valley lands where its start leads; issue #12).  The template is cached per process, so the
 #: scan costs one solve per law and speed.
 FIT_USE_ATLAS = False
+#: ... and the template gait is solved with IPOPT's own MUMPS settings, as before (the ocp
+#: layer's default turns MUMPS' permuting scaling off, which moves a fit's path the same way;
+#: a fit's own solves run with :data:`FIT_SOLVE_DEFAULTS`, whose IPOPT options replace it).
+TEMPLATE_SOLVE_OPTIONS: dict[str, Any] = {"ipopt": {}}
 
 #: IPOPT caps of a continuation step: a warm-started small step converges in a few dozen
 #: iterations; one that does not is halved rather than ground out.  The iteration cap is the

@@ -41,7 +41,7 @@ from slipfit.ocp.solve import GaitProblem, GaitResult
 
 from .objective import TARGETS, FitKey, FitObjective, curve_coefficients
 from .options import (CAREFUL_IPOPT, CONTINUATION_JUMP_IPOPT, CONTINUATION_STEP_IPOPT, FIT_USE_ATLAS,
-                      SolveLog)
+                      TEMPLATE_SOLVE_OPTIONS, SolveLog)
 
 #: Free parameters' values of the template gait (non-dimensional), from the law records
 #: (:func:`slipfit.models.laws.template_values`) of the laws registered at import.
@@ -102,7 +102,7 @@ def template_gait(config: ModelConfig, params: Params, apex_speed: float) -> Gai
     key = _key(config, params, apex_speed)
     if key not in _TEMPLATES:
         case = {"model": config.to_dict(), "params": params.to_dict(), "apex_speed": apex_speed}
-        res = GaitProblem(case).solve(use_atlas=FIT_USE_ATLAS)
+        res = GaitProblem(case, options=TEMPLATE_SOLVE_OPTIONS).solve(use_atlas=FIT_USE_ATLAS)
         _TEMPLATES[key] = res if res.solved else None
         if len(_TEMPLATES) > 32:
             _TEMPLATES.pop(next(iter(_TEMPLATES)))
