@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import uuid
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -32,3 +34,21 @@ def jsonable(v: Any) -> Any:
 def write_json(path: str | Path, obj: Any) -> None:
     """Write ``obj`` as indented strict JSON."""
     Path(path).write_text(json.dumps(jsonable(obj), indent=2, allow_nan=False) + "\n")
+
+
+def write_atomic(path: str | Path, write: Callable[[Path], None]) -> None:
+    """``write(tmp)`` to a unique temporary file beside ``path``, then rename it to ``path``
+    (atomic on one file system: a reader sees the old file or the whole new one; concurrent
+    writers never share a temporary file).  The temporary file is removed if ``write`` fails."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise

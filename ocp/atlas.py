@@ -42,6 +42,7 @@ import numpy as np
 
 from slipfit.models.case import ApexState
 from slipfit.models.dynamics import apex_energy
+from slipfit.models.jsonio import write_atomic
 from slipfit.models.params import PARAM_SPECS, ModelConfig, Params
 from slipfit.models.paramspec import SPRING_PARAMS
 from slipfit.models.simulate import apex_energy_vx
@@ -224,7 +225,6 @@ def write_entries(path: Path, config: ModelConfig, new: list[dict[str, Any]]) ->
     doc = {"structure": {"cop": config.cop, "touchdown": config.touchdown,
                          "symmetric": config.symmetric, "vbla_normalised": config.vbla_normalised},
            "names": list(law_names(config)), "entries": new}
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(doc, separators=(",", ":"), allow_nan=False))
-    tmp.replace(path)
+    write_atomic(path, lambda tmp: tmp.write_text(json.dumps(doc, separators=(",", ":"),
+                                                            allow_nan=False)))
     _entries.cache_clear()

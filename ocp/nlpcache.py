@@ -45,6 +45,8 @@ from typing import Any, Callable
 
 import casadi as ca
 
+from slipfit.models.jsonio import write_atomic
+
 #: Version of the entry format (part of the key).
 FORMAT = 1
 
@@ -219,34 +221,20 @@ def prune(folder: Path, max_bytes: int = MAX_BYTES) -> list[str]:
     return removed
 
 
-def _write_atomic(folder: Path, target: Path, write: Callable[[str], None]) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def save(folder: Path, key: dict[str, Any], functions: list[ca.Function], meta: dict[str, Any]) -> None:
     """Store an entry (the ``.casadi`` file first, then the ``.json`` record naming its checksum:
     a reader sees a whole entry or none).  OSError when the folder cannot be written."""
     folder.mkdir(parents=True, exist_ok=True)
     fn_path, meta_path = entry_paths(folder, key)
 
-    def write_functions(tmp: str) -> None:
-        s = ca.FileSerializer(tmp)
+    def write_functions(tmp: Path) -> None:
+        s = ca.FileSerializer(str(tmp))
         s.pack(list(functions))
         del s  # closes the file
 
-    _write_atomic(folder, fn_path, write_functions)
+    write_atomic(fn_path, write_functions)
     doc = {"key": key, "casadi_sha256": _sha256(fn_path), "meta": meta}
-    _write_atomic(folder, meta_path, lambda tmp: Path(tmp).write_text(json.dumps(doc), encoding="utf-8"))
+    write_atomic(meta_path, lambda tmp: tmp.write_text(json.dumps(doc), encoding="utf-8"))
     prune(folder)
 
 
@@ -292,7 +280,7 @@ def compile_nlp(folder: Path, key: dict[str, Any], nlp: Any, cc: str) -> Path:
         subprocess.run([cc, "-fPIC", "-shared", "-O0", source, "-o", str(out)], check=True,
                        capture_output=True, timeout=600)
         os.replace(out, lib)
-    _write_atomic(folder, digest, lambda t: Path(t).write_text(_sha256(lib)))
+    write_atomic(digest, lambda t: t.write_text(_sha256(lib)))
     return lib
 
 

@@ -49,7 +49,6 @@ import os
 import re
 import socket
 import sys
-import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -57,6 +56,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import pandas as pd
 
 from slipfit.models.case import ApexState
+from slipfit.models.jsonio import write_atomic, write_json
 from slipfit.models.params import PARAM_SPECS, ModelConfig, Params
 from slipfit.models.simulate import Gait
 from slipfit.models.status import FINAL_FIT_STATUSES, FIT_STATUSES, Status
@@ -92,31 +92,15 @@ def now_iso() -> str:
 
 
 # ---------------------------------------------------------------------- atomic writes
-def _atomic(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    # a unique name in the same folder (so os.replace is atomic), created with the umask's mode
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:12]}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def write_json_atomic(path: str | Path, obj: Any) -> None:
     """Write ``obj`` as strict JSON (NaN/inf as null, NumPy values as Python ones), atomically."""
-    from slipfit.models.jsonio import write_json  # the project's one strict-JSON writer
 
-    _atomic(Path(path), lambda tmp: write_json(tmp, obj))
+    write_atomic(path, lambda tmp: write_json(tmp, obj))
 
 
 def write_text_atomic(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` atomically."""
-    _atomic(Path(path), lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
+    write_atomic(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
 def read_json_strict(path: str | Path) -> Any:
