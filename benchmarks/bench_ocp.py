@@ -75,7 +75,7 @@ def main() -> None:
         prob = GaitProblem(raw)
         leg = prob.case.config.legs[0]
         kw = {prob.case.gait_quantity: prob.case.gait_value}
-        gait, _ = find_walking_start(prob.case.config, prob.case.params, 1 if prob.case.config.symmetric else 2,
+        gait, _, _ = find_walking_start(prob.case.config, prob.case.params, 1 if prob.case.config.symmetric else 2,
                                      leg=leg, apex_speed=kw.get("apex_speed"), energy=kw.get("energy"))
         start = gait.apexes[0]
         prob.solve()  # build + first solve (CasADi/IPOPT set-up excluded below)

@@ -8,40 +8,39 @@ three times -- first (the NLP is built and stored), second (loaded), with ``SLIP
 empty folder with ``SLIPFIT_CACHE_COMPILE=1``, a run that compiles the NLP and ``repeats`` runs
 that load the compiled library.  Then a probe
 process (the same solve through the Python API, timed inside) splits a cold and a warm run into:
-import, NLP (load or build + store), IPOPT solver creation (``nlpsol``), initial-guess scan
-(``GaitProblem._walking_start``, the apex-height scan), IPOPT, and the rest (verification by
-re-simulation, outputs, case parsing).  Also printed: ``import slipfit.commands.solve`` and an
+import, NLP (load or build + store), IPOPT solver creation (``nlpsol``), initial guess
+(``GaitProblem._walking_start``: the atlas start, or the apex-height scan), IPOPT, and the rest
+(verification by re-simulation, outputs, case parsing).  Also printed: ``import slipfit.commands.solve`` and an
 empty interpreter (``python -c pass``).  No assertions on time.
 
-Measured (CasADi 3.8.2, IPOPT/MUMPS, gcc; 2 cores shared with other jobs, load average 5: wall
-times are inflated, the CPU times in brackets less so; with .pyc files, i.e. run with
-PYTHONDONTWRITEBYTECODE unset; ``bench_startup.py 3``, medians, s):
+Measured (CasADi 3.8.2, IPOPT/MUMPS, gcc; ``bench_startup.py 3``, medians, s; wall time, CPU
+time in brackets):
 
-    python -c pass 0.03; import slipfit.commands.solve 0.19 (1.6-1.7 before the lazy imports)
+    With the gait atlas (the start: one simulation from the nearest stored gait), lazy
+    recording and no scipy.optimize on the solve path (2026-12-22, machine otherwise idle,
+    PYTHONDONTWRITEBYTECODE set):
+
+    python -c pass 0.021; import slipfit.commands.solve 0.135 (1.6-1.7 before the lazy imports)
 
     case          first        second        off          second/first  off/first
-    geyer_2006    0.94 (0.62)  0.86 (0.57)   0.92 (0.61)  0.91          0.98
-    tan_3         1.32 (0.88)  1.24 (0.84)   1.30 (0.86)  0.94          0.99
-    compiled (SLIPFIT_CACHE_COMPILE=1), later runs: geyer_2006 0.81 (0.53), tan_3 1.12 (0.73);
-    the run that compiles: 5.8 s and 8.2 s
+    geyer_2006    0.45 (0.65)  0.42 (0.61)   0.44 (0.63)  0.95          1.00
+    tan_3         0.60 (0.80)  0.55 (0.75)   0.58 (0.79)  0.91          0.97
+    compiled, later runs: geyer_2006 0.36 (0.51), tan_3 0.47 (0.64); the compiling run 3.6, 5.1 s
 
-    split (probe), s    import  nlp         nlpsol  scan  ipopt  rest
-    geyer_2006 cold     0.22    0.08 built  0.08    0.33  0.03   0.09
-    geyer_2006 warm     0.23    0.02 cache  0.08    0.33  0.03   0.09
-    geyer_2006 compiled 0.22    0.02 cache  0.00    0.32  0.03   0.09
-    tan_3 cold          0.22    0.12 built  0.11    0.62  0.02   0.12
-    tan_3 warm          0.22    0.03 cache  0.12    0.62  0.02   0.12
-    tan_3 compiled      0.22    0.03 cache  0.00    0.62  0.02   0.12
+    split (probe), s    import  nlp         nlpsol  start  ipopt  rest
+    geyer_2006 warm     0.17    0.01 cache  0.05    0.04   0.02   0.06
+    tan_3 warm          0.17    0.02 cache  0.08    0.12   0.03   0.07
+
+    Before the atlas (the apex-height scan as the start; machine loaded): geyer_2006 second run
+    0.86 s, tan_3 1.24 s; start 0.33 and 0.62 s.
 
 (With PYTHONDONTWRITEBYTECODE=1, as in this sandbox, each run is ~0.1 s longer: slipfit's sources
 are compiled in every process.)  "nlp" of a cold run includes storing the entry.  The cache turns
-the NLP transcription (0.05-0.1 s) into a 0.02-0.03 s load; the IPOPT solver is still created in
-every process (0.08-0.12 s: CasADi derives the Hessian and Jacobian again) unless the entry is
-compiled.  A second run is not yet <= 0.5 s because the initial guess's apex-height scan
-(0.3-0.6 s here) is still in the solve (the lead is removing it); without it a warm geyer_2006
-run is about 0.03 + 0.23 + 0.02 + 0.08 + 0.03 + 0.09 = 0.48 s of the probe's figures (0.40 s
-compiled), tan_3 about 0.54 s (0.42 s compiled), on this loaded machine.  "rest" is mostly the
-re-simulation and the CASE's JSON-schema validation (importing jsonschema: 0.04-0.09 s).
+the NLP transcription (0.05-0.1 s) into a 0.01-0.03 s load; the IPOPT solver is still created in
+every process (0.05-0.12 s: CasADi derives the Hessian and Jacobian again) unless the entry is
+compiled.  "start" is the initial guess (``GaitProblem._walking_start``: the atlas start, the
+scan where that fails); "rest" is mostly the re-simulation and the CASE's JSON-schema validation
+(importing jsonschema: 0.04-0.09 s).
 """
 from __future__ import annotations
 
@@ -65,7 +64,7 @@ PROBE = textwrap.dedent("""
     from slipfit.ocp import solve as S
     from slipfit.ocp.cases import ALL_CASES
     t_import = time.perf_counter() - t0
-    spent = {"nlpsol": 0.0, "scan": 0.0}
+    spent = {"nlpsol": 0.0, "start": 0.0}
     solver, walking_start = S.GaitNLP.solver, S.GaitProblem._walking_start
 
     def timed_solver(self, *a, **k):
@@ -80,7 +79,7 @@ PROBE = textwrap.dedent("""
         try:
             return walking_start(self, *a, **k)
         finally:
-            spent["scan"] += time.perf_counter() - t
+            spent["start"] += time.perf_counter() - t
 
     S.GaitNLP.solver, S.GaitProblem._walking_start = timed_solver, timed_start
     t1 = time.perf_counter()
@@ -89,9 +88,9 @@ PROBE = textwrap.dedent("""
     info = res.nlp.build_info
     nlp_s = info["seconds"] + info.get("save_seconds", 0.0)
     print(json.dumps({"import": t_import, "nlp": nlp_s, "source": info["source"],
-                      "nlpsol": spent["nlpsol"], "scan": spent["scan"],
+                      "nlpsol": spent["nlpsol"], "start": spent["start"],
                       "ipopt": res.ipopt_wall_s, "status": str(res.status),
-                      "rest": total - nlp_s - spent["nlpsol"] - spent["scan"] - res.ipopt_wall_s}))
+                      "rest": total - nlp_s - spent["nlpsol"] - spent["start"] - res.ipopt_wall_s}))
 """)
 
 
@@ -166,12 +165,12 @@ def main(repeats: int = 3) -> None:
         print(f"{name:12s} {cols} {m['second'] / m['first']:13.2f} {m['off'] / m['first']:10.2f}"
               f"   compiled {m['compiled']:.2f} ({c['compiled']:.2f}), "
               f"{m['compiled'] / m['first']:.2f} of first; the compiling run {compiling[0]:.1f}")
-    print(f"\n{'split (probe), s':19s} {'import':>6s} {'nlp':>6s} {'':6s} {'nlpsol':>6s} {'scan':>5s} "
+    print(f"\n{'split (probe), s':19s} {'import':>6s} {'nlp':>6s} {'':6s} {'nlpsol':>6s} {'start':>5s} "
           f"{'ipopt':>6s} {'rest':>5s}  status")
     for name, (cold, warm, compiled) in splits.items():
         for label, s in (("cold", cold), ("warm", warm), ("compiled", compiled)):
             print(f"{name[:10] + ' ' + label:19s} {s['import']:6.2f} {s['nlp']:6.2f} {s['source']:6s} "
-                  f"{s['nlpsol']:6.2f} {s['scan']:5.2f} {s['ipopt']:6.2f} {s['rest']:5.2f}  {s['status']}")
+                  f"{s['nlpsol']:6.2f} {s['start']:5.2f} {s['ipopt']:6.2f} {s['rest']:5.2f}  {s['status']}")
 
 
 if __name__ == "__main__":

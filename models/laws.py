@@ -857,3 +857,8 @@ MEASURED = CopLaw(
     progress=lambda theta, c: measured_progress(theta + c["theta_td"], c))
 
 register_cop_law(MEASURED)
+
+#: The laws slipfit ships, as registered at import (a law registered later, or one replacing a
+#: built-in under its name, is not among them: e.g. NLPs of its structure are not disk-cached).
+BUILTIN_COP_LAWS: dict[str, CopLaw] = dict(COP_LAWS)
+BUILTIN_TOUCHDOWN_LAWS: dict[str, TouchdownLaw] = dict(TOUCHDOWN_LAWS)

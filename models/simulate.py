@@ -217,9 +217,9 @@ class PhaseEvaluator:
 # --------------------------------------------------------------------------------------------
 
 N_UNIFORM = 200
-#: Attributes of :class:`Phase` computed on first use for the ``rk`` method.
-LAZY_FIELDS = ("t", "com", "cop", "cop_speed", "fx", "fy", "length", "residual", "energy")
 """Uniform samples per phase added to the solver's own steps in the dense trajectories."""
+LAZY_FIELDS = ("t", "com", "cop", "cop_speed", "fx", "fy", "length", "residual", "energy")
+"""Attributes of :class:`Phase` computed on first use for the ``rk`` method."""
 
 
 @dataclass

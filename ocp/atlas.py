@@ -151,13 +151,10 @@ def nearest(config: ModelConfig, params: Params, leg: str, gait_quantity: str, g
     mine = np.array([params.get(nm, lg) for nm in names for lg in (leg, other)] + [gait_value])
     feats = np.array([g.features(names, gait_quantity) for g in gaits])
     scale = _scales(names)
-    logk = [i for i, nm in enumerate(names) if nm == "k"]
-    for i in logk:
-        for j in (2 * i, 2 * i + 1):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                feats[:, j] = np.log(np.maximum(feats[:, j], 1e-9))
-            mine[j] = math.log(max(mine[j], 1e-9))
-            scale[j] = 0.1
+    k = 2 * names.index("k")  # both legs' k~ on the log scale
+    feats[:, k:k + 2] = np.log(np.maximum(feats[:, k:k + 2], 1e-9))
+    mine[k:k + 2] = np.log(np.maximum(mine[k:k + 2], 1e-9))
+    scale[k:k + 2] = 0.1
     d = np.sqrt(np.nansum(((feats - mine) / scale) ** 2, axis=1))
     order = np.argsort(d)[:n]
     return [(gaits[i], float(d[i])) for i in order if math.isfinite(d[i])]

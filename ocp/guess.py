@@ -15,19 +15,8 @@ class PhaseGuess:
 
     t0: float
     T: float
-    state: Callable[[float], np.ndarray]
-    alg: Callable[[float], np.ndarray]
-    #: optional vectorised forms: times (m,) -> (m, n) (one dense call instead of m)
-    states: Callable[[np.ndarray], np.ndarray] | None = None
-    algs: Callable[[np.ndarray], np.ndarray] | None = None
-
-    def sample(self, ts: np.ndarray, algebraic: bool = False) -> np.ndarray:
-        """States (or algebraic COPs) at the times ``ts``, concatenated time by time."""
-        many = self.algs if algebraic else self.states
-        if many is not None:
-            return np.asarray(many(ts)).ravel()
-        one = self.alg if algebraic else self.state
-        return np.concatenate([one(t) for t in ts])
+    sample: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+    """times (m,) -> (states (m, n), algebraic COPs (m, na))."""
 
 
 @dataclass
@@ -56,13 +45,12 @@ def initial_point(nlp, guess: GaitGuess, params: Params) -> np.ndarray:
         h = ph.T / N
         t_nodes = ph.t0 + h * np.arange(1, N + 1)
         t_colloc = np.array([ph.t0 + h * (k + colloc.tau[j]) for k in range(N) for j in range(1, K + 1)])
-        x0[pb.X] = ph.sample(t_nodes)
-        x0[pb.Xc] = ph.sample(t_colloc)
+        X, Z = ph.sample(np.concatenate([t_nodes, t_colloc]))  # one dense call per phase
+        x0[pb.X], x0[pb.Xc] = X[:N].ravel(), X[N:].ravel()
         if pb.na:
-            x0[pb.Z] = ph.sample(t_nodes, algebraic=True)
-            x0[pb.Zc] = ph.sample(t_colloc, algebraic=True)
+            x0[pb.Z], x0[pb.Zc] = Z[:N].ravel(), Z[N:].ravel()
     if lay.first_cop is not None:
-        x0[lay.first_cop] = guess.phases[0].alg(guess.phases[0].t0)
+        x0[lay.first_cop] = guess.phases[0].sample([guess.phases[0].t0])[1][0]
     x0[lay.apex_y] = guess.apex_y
     x0[lay.apex_vx] = guess.apex_vx
     if lay.apex_law is not None:

@@ -12,7 +12,7 @@ or a warm start fails across a fold).  After all rows are done, every unsolved p
 neighbouring row (j - 1 or j + 1) is solved at an x within one grid step is retried, warm-started
 from that neighbour's periodic gait (re-simulated from its apex and interpolated onto this
 row's NLP), and the row marches on from every point solved so; this repeats until a round
-solves nothing new (at most ``reseed_rounds``).  Every point reported solved is verified by
+solves nothing new (at most :data:`RESEED_ROUNDS`).  Every point reported solved is verified by
 re-simulation (:class:`~slipfit.ocp.solve.GaitProblem`).
 """
 from __future__ import annotations
@@ -67,9 +67,6 @@ class RowTask:
     names, leg, scale, extra : outputs of each point (see ``solution_map``)
     options : dict or None
         :class:`~slipfit.ocp.solve.SolveOptions` fields.
-    cold_retry : bool or str
-        Unused: only the row seeds are cold solves (at most :data:`SEEDS_PER_ROW`); the march
-        warm-starts from solved points within :data:`REACH` grid steps.
     todo : tuple of int or None
         The x indices to solve (None: the whole row, from a cold seed).
     seeds : tuple of (i, j_neighbour, apex dict, gait value, mesh)
@@ -98,7 +95,6 @@ class RowTask:
     scale: Scale | None
     extra: Mapping[str, PointOutput] = field(default_factory=dict)
     options: Mapping[str, Any] | None = None
-    cold_retry: bool | str = "auto"
     todo: tuple | None = None
     seeds: tuple = ()
     centre: tuple | None = None
@@ -208,20 +204,20 @@ def _reseeds(table: dict[tuple[int, int], dict], nx: int, ny: int,
     return out
 
 
-def row_map(task0: RowTask, ny: int, workers: int, *, progress: bool = True,
-            reseed_rounds: int = RESEED_ROUNDS) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+def row_map(task0: RowTask, ny: int, workers: int, *,
+            progress: bool = True) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """All rows of the map from the template ``task0`` (its ``j`` is ignored), on one process
     pool of ``workers`` kept for every round (1: in this process).
 
     Returns the table rows (one per grid point) and run facts (``reseeded``: points solved per
-    re-seeding round, ``workers``).
+    re-seeding round, at most :data:`RESEED_ROUNDS` rounds).
     """
 
     if workers == 1:
-        return _row_map(_centred(task0), ny, _Serial(), progress, reseed_rounds, workers)
+        return _row_map(_centred(task0), ny, _Serial(), progress)
     with ProcessPool(min(workers, ny)) as pool:
         pool.start(_warm_up)  # the workers import while this process solves the centre
-        return _row_map(_centred(task0), ny, pool, progress, reseed_rounds, workers)
+        return _row_map(_centred(task0), ny, pool, progress)
 
 
 def _warm_up(_: Any) -> None:
@@ -246,14 +242,14 @@ class _Serial:
             yield k, fn(item), None
 
 
-def _row_map(task0: RowTask, ny: int, pool: Any, progress: bool, reseed_rounds: int,
-             workers: int) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+def _row_map(task0: RowTask, ny: int, pool: Any,
+             progress: bool) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     from tqdm.auto import tqdm
 
     nx = len(task0.xv)
     table: dict[tuple[int, int], dict] = {}
-    tasks = [_with(task0, j=j) for j in range(ny)]
-    facts: dict[str, Any] = {"workers": workers, "reseeded": []}
+    tasks = [replace(task0, j=j) for j in range(ny)]
+    facts: dict[str, Any] = {"reseeded": []}
     with tqdm(total=nx * ny, desc="map rows", unit="pt", disable=not progress) as bar:
         for _, rows in _run(tasks, pool):
             for r in rows:
@@ -261,11 +257,11 @@ def _row_map(task0: RowTask, ny: int, pool: Any, progress: bool, reseed_rounds: 
             bar.update(len(rows))
             bar.set_postfix_str(f"solved {sum(r['solved'] for r in table.values())}")
     tried: set[tuple[int, int, int]] = set()
-    for _ in range(reseed_rounds):
+    for _ in range(RESEED_ROUNDS):
         plan = _reseeds(table, nx, ny, tried)
         if not plan:
             break
-        tasks = [_with(task0, j=j, todo=todo, seeds=seeds) for j, (todo, seeds) in plan.items()]
+        tasks = [replace(task0, j=j, todo=todo, seeds=seeds) for j, (todo, seeds) in plan.items()]
         for t in tasks:
             tried.update((s[0], s[1], t.j) for s in t.seeds)
         new = 0
@@ -288,10 +284,6 @@ def _row_map(task0: RowTask, ny: int, pool: Any, progress: bool, reseed_rounds: 
         if not new:
             break
     return [table[(i, j)] for j in range(ny) for i in range(nx)], facts
-
-
-def _with(task: RowTask, **changes: Any) -> RowTask:
-    return replace(task, **changes)
 
 
 def _run(tasks: Sequence[RowTask], pool: Any) -> Iterator[tuple[RowTask, list[dict[str, Any]]]]:

@@ -30,7 +30,6 @@ which is why it is not the default; no compiler, or a failing one, is a note, ne
 """
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
 import os
@@ -46,6 +45,7 @@ from typing import Any, Callable
 import casadi as ca
 
 from slipfit.models.jsonio import write_atomic
+from slipfit.models.laws import BUILTIN_COP_LAWS, BUILTIN_TOUCHDOWN_LAWS
 
 #: Version of the entry format (part of the key).
 FORMAT = 1
@@ -99,23 +99,12 @@ def source_fingerprint() -> str:
     return h.hexdigest()
 
 
-def _defined_in_slipfit(record: Any, depth: int = 0) -> bool:
-    """Every callable of a law record (and of its path constraints) is slipfit's own code."""
-    if callable(record) and not dataclasses.is_dataclass(record):
-        return str(getattr(record, "__module__", "")).startswith("slipfit.")
-    if depth > 3:
-        return True
-    if dataclasses.is_dataclass(record):
-        return all(_defined_in_slipfit(getattr(record, f.name), depth + 1)
-                   for f in dataclasses.fields(record))
-    if isinstance(record, (tuple, list)):
-        return all(_defined_in_slipfit(v, depth + 1) for v in record)
-    return True
-
-
 def storable(config: Any) -> bool:
-    """Whether NLPs of ``config`` (a ModelConfig) may be stored: its laws are slipfit's own."""
-    return _defined_in_slipfit(config.cop_law) and _defined_in_slipfit(config.touchdown_law)
+    """Whether NLPs of ``config`` (a ModelConfig) may be stored: its laws are the ones slipfit
+    ships (the very records: a law registered under a built-in's name is not), since the key
+    names the laws, not their equations and bounds."""
+    return (config.cop_law is BUILTIN_COP_LAWS.get(config.cop)
+            and config.touchdown_law is BUILTIN_TOUCHDOWN_LAWS.get(config.touchdown))
 
 
 def structure_key(structure: dict[str, Any]) -> dict[str, Any]:
@@ -224,7 +213,6 @@ def prune(folder: Path, max_bytes: int = MAX_BYTES) -> list[str]:
 def save(folder: Path, key: dict[str, Any], functions: list[ca.Function], meta: dict[str, Any]) -> None:
     """Store an entry (the ``.casadi`` file first, then the ``.json`` record naming its checksum:
     a reader sees a whole entry or none).  OSError when the folder cannot be written."""
-    folder.mkdir(parents=True, exist_ok=True)
     fn_path, meta_path = entry_paths(folder, key)
 
     def write_functions(tmp: Path) -> None:

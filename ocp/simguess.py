@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -9,6 +10,7 @@ from slipfit.models.case import ApexState
 from slipfit.models.params import ModelConfig, Params
 from slipfit.models.simulate import Gait, apex_energy_vx, simulate
 
+from . import atlas
 from .guess import GaitGuess, PhaseGuess
 from .phases import PhasePlan
 
@@ -21,41 +23,32 @@ def _window_phase(gait: Gait, t: float):
     return gait.phases[-1] if t > gait.phases[-1].span[1] else gait.phases[0]
 
 
-def _rows(law, sp, a: dict, legs, differential: bool) -> np.ndarray:
-    """Guess rows (n, m) from ``Phase.at_many`` samples: the NLP states, or the algebraic COPs."""
-    if not differential:
-        return np.vstack([a["cop"][sp.legs.index(leg)] for leg in legs])
+def _rows(law, sp, a: dict, legs) -> tuple[np.ndarray, np.ndarray]:
+    """The NLP states (n, m) and algebraic COPs (na, m) of stance ``legs`` from
+    ``Phase.at_many`` samples ``a`` of the simulated phase ``sp``."""
     rows = [a["xd"][:4]]
     for leg in legs if law.is_differential else ():
         j = sp.legs.index(leg)
         known = {"cop_progress": a["cop"][j] - sp.p_td[leg], "cop_speed": a["cop_speed"][j]}
         rows += [known[n][None, :] for n in law.states]
-    return np.vstack(rows)
+    cops = [a["cop"][sp.legs.index(leg)] for leg in legs] if law.is_algebraic else []
+    return np.vstack(rows), np.vstack(cops) if cops else np.zeros((0, a["xd"].shape[1]))
 
 
-def _sample(gait: Gait, ts: np.ndarray, rows, memo: dict | None = None) -> np.ndarray:
-    """``rows(phase, samples)`` at the times ``ts``, grouped by the simulated phase holding each
-    time (one dense call per phase; ``memo`` keeps the samples for a second ``rows`` at the same
-    times); returns (len(ts), n)."""
+def _sample(gait: Gait, ts: np.ndarray, legs, law) -> tuple[np.ndarray, np.ndarray]:
+    """States (m, n) and algebraic COPs (m, na) at the times ``ts``, grouped by the simulated
+    phase holding each time: one dense call per phase."""
     ts = np.atleast_1d(np.asarray(ts, dtype=float))
-    which = [gait.phases.index(_window_phase(gait, float(t))) for t in ts]
-    out = None
-    for p in sorted(set(which)):
-        idx = np.flatnonzero(np.array(which) == p)
+    which = np.array([gait.phases.index(_window_phase(gait, float(t))) for t in ts])
+    X = Z = None
+    for p in np.unique(which):
+        idx = np.flatnonzero(which == p)
         sp = gait.phases[p]
-        key = (p, ts[idx].tobytes())
-        if memo is None or key not in memo:
-            a = sp.at_many(ts[idx])
-            if memo is not None:
-                memo.clear()  # one set of times at a time: the states', then the COPs'
-                memo[key] = a
-        else:
-            a = memo[key]
-        block = rows(sp, a)
-        if out is None:
-            out = np.zeros((ts.size, block.shape[0]))
-        out[idx] = block.T
-    return out
+        x, z = _rows(law, sp, sp.at_many(ts[idx]), legs)
+        if X is None:
+            X, Z = np.zeros((ts.size, x.shape[0])), np.zeros((ts.size, z.shape[0]))
+        X[idx], Z[idx] = x.T, z.T
+    return X, Z
 
 
 def guess_from_gait(gait: Gait, plan: PhasePlan) -> GaitGuess:
@@ -73,7 +66,6 @@ def guess_from_gait(gait: Gait, plan: PhasePlan) -> GaitGuess:
         times.append(evs[i]["t"])
         i += 1
     starts = [0.0] + times[:-1]
-    memo: dict = {}  # the dense samples of the last times asked for (states, then COPs)
     p_td, theta_td = {}, {}
     phases = []
     for ph, t0, t1 in zip(plan.phases, starts, times):
@@ -83,34 +75,10 @@ def guess_from_gait(gait: Gait, plan: PhasePlan) -> GaitGuess:
             p_td.setdefault(s, mid.p_td[leg])
             theta_td.setdefault(s, mid.theta_td[leg])
 
-        def state(t, legs=legs, ph=ph, t0=t0, t1=t1):
-            sp = _window_phase(gait, min(max(t, t0), t1))
-            a = sp.at(t)
-            xd = list(a["xd"][:4])
-            for leg in legs if law.is_differential else ():
-                j = sp.legs.index(leg)
-                known = {"cop_progress": a["cop"][j] - sp.p_td[leg], "cop_speed": a["cop_speed"][j]}
-                xd += [known[n] for n in law.states]
-            return np.array(xd)
+        def sample(ts, legs=legs, t0=t0, t1=t1):
+            return _sample(gait, np.clip(ts, t0, t1), legs, law)
 
-        def alg(t, legs=legs, t0=t0, t1=t1):
-            if not law.is_algebraic:
-                return np.zeros(0)
-            sp = _window_phase(gait, min(max(t, t0), t1))
-            a = sp.at(t)
-            return np.array([a["cop"][sp.legs.index(leg)] for leg in legs])
-
-        def states(ts, legs=legs, t0=t0, t1=t1):
-            return _sample(gait, np.clip(ts, t0, t1), lambda sp, a: _rows(law, sp, a, legs, True),
-                           memo)
-
-        def algs(ts, legs=legs, t0=t0, t1=t1):
-            if not law.is_algebraic:
-                return np.zeros((np.size(ts), 0))
-            return _sample(gait, np.clip(ts, t0, t1), lambda sp, a: _rows(law, sp, a, legs, False),
-                           memo)
-
-        phases.append(PhaseGuess(t0, t1 - t0, state, alg, states, algs))
+        phases.append(PhaseGuess(t0, t1 - t0, sample))
     a0 = gait.apexes[0]
     return GaitGuess(phases, p_td, theta_td, a0.y, a0.vx, tuple(getattr(a0, n) for n in law.states))
 
@@ -139,21 +107,32 @@ def start_apex(config: ModelConfig, params: Params, leg: str, y: float, *, dx: f
     return ApexState(leg, dx, y, vx, states["cop_progress"], states["cop_speed"], th)
 
 
-#: The report of :func:`find_walking_start` when the given apex walks.
-GIVEN_APEX = "initial guess: simulation from the given apex"
-
-
 def find_walking_start(config: ModelConfig, params: Params, steps: int, *, leg: str,
                        apex_speed: float | None, energy: float | None,
-                       apex: ApexState | None = None, n_scan: int = 24) -> tuple[Gait | None, str]:
-    """Simulate from the given apex or scan the apex height for a start that walks ``steps`` steps,
-    choosing the least non-periodic one.  Returns ``(gait or None, report)``."""
+                       apex: ApexState | None = None, n_scan: int = 24,
+                       use_atlas: bool = False) -> tuple[Gait | None, str, str]:
+    """A forward simulation that walks ``steps`` steps: from the given apex; else (``use_atlas``)
+    from the apex of one of the nearest walking gaits of the atlas (:mod:`slipfit.ocp.atlas`)
+    with these parameters; else the least non-periodic start of a scan of the apex height.
+    Returns ``(gait or None, report, source)``, source ``"apex"``, ``"atlas"`` or ``"scan"``."""
     tried = []
     if apex is not None:
         g = simulate(config, params, apex, steps)
         if g.ok:
-            return g, GIVEN_APEX
+            return g, "initial guess: simulation from the given apex", "apex"
         tried.append(f"given apex: {g.status}")
+    note = ""
+    if apex is None and use_atlas:
+        quantity, value = ("apex_speed", apex_speed) if apex_speed is not None else ("energy", energy)
+        near = atlas.nearest(config, params, leg, quantity, value)
+        for gait, dist in near:
+            a = atlas.start_apex(gait, config, leg, quantity, value, params)
+            g = simulate(config, params, a, steps) if a is not None else None
+            if g is not None and g.ok:
+                return g, (f"initial guess: simulation from the apex of the nearest walking atlas "
+                           f"gait (distance {dist:.2f}, {Path(gait.source).name})"), "atlas"
+        note = (f" (the {len(near)} nearest atlas gaits did not walk with these parameters)"
+                if near else f" (the atlas has no gait of {atlas.structure_name(config)})")
     td = config.touchdown_law
     th = td.guess_angle(params.leg(leg)) if apex is None or apex.theta_td is None else apex.theta_td
     y_lo = td.lowest_apex(th)
@@ -170,9 +149,10 @@ def find_walking_start(config: ModelConfig, params: Params, steps: int, *, leg: 
         if res < best_res:
             best, best_res = g, res
     if best is None:
-        return None, "no walking start found: " + "; ".join(tried or ["every apex height of the scan fell"])
-    return best, f"initial guess: simulation from the apex-height scan (y = {best.apexes[0].y:.4f}, " \
-                  f"periodicity residual {best_res:.2e})"
+        return None, ("no walking start found: " + "; ".join(tried or ["every apex height of the scan "
+                                                                      "fell"]) + note), "scan"
+    return best, (f"initial guess: simulation from the apex-height scan (y = {best.apexes[0].y:.4f}, "
+                  f"periodicity residual {best_res:.2e})" + note), "scan"
 
 
 def _step_residual(g: Gait, steps: int) -> float:

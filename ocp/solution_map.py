@@ -334,11 +334,12 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
         guess, no homotopy): always (True), never (False), or only when no solved point lies within
         one grid step ("auto", the default: a point next to a solved one that fails from it is
         taken as outside the region of periodic gaits, which saves most of the time of a map).
-        Serial march only: the row-parallel mode cold-solves only its row seeds (and probes).
+        Serial march only (with ``workers`` a value other than "auto" is refused): the
+        row-parallel mode cold-solves only its row seeds (and probes).
     time_budget_s : float, optional
         Start no solve after this many seconds (wall time); points not reached get status
         ``"skipped"``.  Each solve takes ~0.05 s (symmetric fixed pivot) to seconds
-        (asymmetric moving-COP gaits).  Serial march only.
+        (asymmetric moving-COP gaits).  Serial march only (refused with ``workers``).
     workers : int, optional
         None (default): one outward march over the whole grid in this process.  An int: the
         row-parallel continuation of :mod:`slipfit.ocp.map_rows` (each row of y marched along
@@ -395,10 +396,16 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
             for j in range(yv.size) for i in range(xv.size)}  # validates every point first
 
     x0, y0 = case_value(c, xn), case_value(c, yn)
+    problem = GaitProblem(mc, options=options)  # invalid options: ValueError here, not in a worker
+    attrs = {"x": xn, "y": yn, "leg": leg, "case_point": (x0, y0), "gait_quantity": c.gait_quantity,
+             "gait_free": bool(problem.gait_free), "model": c.config.to_dict()}
     if workers is not None:
-        return _row_parallel(mc, c, (xn, xv), (yn, yv), (x0, y0), names, leg, scale, extra,
-                             options, cold_retry, workers, stability, progress, t0, probe)
-    problem = GaitProblem(mc, options=options)
+        if cold_retry != "auto" or time_budget_s is not None:
+            raise ValueError(f"cold_retry = {cold_retry!r} and time_budget_s = {time_budget_s!r} "
+                             f"are options of the serial march; the row-parallel mode (workers = "
+                             f"{workers!r}) cold-solves only its row seeds and has no time budget")
+        return _row_parallel(mc, (xn, xv), (yn, yv), x0, names, leg, scale, extra, options,
+                             workers, stability, progress, t0, probe, attrs)
     u0, v0 = _grid_position(x0, xv), _grid_position(y0, yv)
     seed = problem.solve()
     solved: dict[tuple[float, float], Any] = {(u0, v0): seed} if seed.solved else {}
@@ -408,33 +415,28 @@ def solution_map(case: Mapping[str, Any], x: tuple[str, Sequence[float]] | None 
     rows = [table_row(i, j, (xn, xv), (yn, yv), grid[(i, j)], results.get((i, j)), c.gait_quantity,
                       names, leg, scale, extra, time_budget_s=time_budget_s, stability=stability)
             for (i, j) in order]
-    return map_frame(rows, names, extra, scale, attrs={
-        "x": xn, "y": yn, "leg": leg, "case_point": (x0, y0), "gait_quantity": c.gait_quantity,
-        "gait_free": bool(problem.gait_free), "model": c.config.to_dict(),
-        "wall_s": time.perf_counter() - t0})
+    return map_frame(rows, names, extra, scale,
+                     attrs={**attrs, "wall_s": time.perf_counter() - t0})
 
 
-def _row_parallel(mc: dict, c: Case, x: tuple[str, np.ndarray], y: tuple[str, np.ndarray],
-                  case_point: tuple[float, float], names: list[str], leg: str,
-                  scale: Scale | None, extra: Mapping[str, PointOutput],
-                  options: Mapping[str, Any] | None, cold_retry: bool | str, workers: int,
-                  stability: bool, progress: bool, t0: float, probe: int = 0) -> pd.DataFrame:
+def _row_parallel(mc: dict, x: tuple[str, np.ndarray], y: tuple[str, np.ndarray], x0: float,
+                  names: list[str], leg: str, scale: Scale | None,
+                  extra: Mapping[str, PointOutput], options: Mapping[str, Any] | None,
+                  workers: int, stability: bool, progress: bool, t0: float, probe: int,
+                  attrs: dict[str, Any]) -> pd.DataFrame:
     """The ``workers`` mode of :func:`solution_map` (:mod:`slipfit.ocp.map_rows`)."""
     from .map_rows import RowTask, row_map
 
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers = {workers!r} must be a whole number >= 1")
     (xn, xv), (yn, yv) = x, y
-    GaitProblem(mc, options=options)  # invalid options -> ValueError here, not in a worker
     task = RowTask(case=mc, j=0, xn=xn, xv=tuple(map(float, xv)), yn=yn, yv=tuple(map(float, yv)),
-                   x0=case_point[0], names=tuple(names), leg=leg, scale=scale, extra=dict(extra),
-                   options=dict(options) if options else None, cold_retry=cold_retry,
-                   stability=stability, probe=int(probe))
+                   x0=x0, names=tuple(names), leg=leg, scale=scale, extra=dict(extra),
+                   options=dict(options) if options else None, stability=stability,
+                   probe=int(probe))
     rows, facts = row_map(task, yv.size, workers, progress=progress)
     return map_frame(rows, names, extra, scale, attrs={
-        "x": xn, "y": yn, "leg": leg, "case_point": case_point, "gait_quantity": c.gait_quantity,
-        "gait_free": bool(GaitProblem(mc, options=options).gait_free),
-        "model": c.config.to_dict(), "workers": workers, "reseeded": facts["reseeded"],
+        **attrs, "workers": workers, "reseeded": facts["reseeded"],
         "wall_s": time.perf_counter() - t0})
 
 
@@ -471,8 +473,8 @@ def table_row(i: int, j: int, x: tuple[str, np.ndarray], y: tuple[str, np.ndarra
         if res.solved:
             try:
                 eig = return_map_eigenvalues(res.case.config, res.params, res.apex)
-                row.update(max_abs_eig=float(np.max(np.abs(eig))),
-                           stable=bool(np.max(np.abs(eig)) < 1))
+                radius = float(np.max(np.abs(eig)))
+                row.update(max_abs_eig=radius, stable=radius < 1)
             except RuntimeError as exc:  # a perturbed apex falls: no return map there
                 row["message"] += f"; stability not computed ({exc})"
     row.update({"gait_value": gv, "params": res.params.to_dict(), "mesh": list(res.mesh),

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import time
-from pathlib import Path
 from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
@@ -21,12 +20,11 @@ from slipfit.models.schema import validate
 from slipfit.models.simulate import Gait, event_mismatch, simulate
 from slipfit.models.status import Status
 
-from . import atlas
 from . import nlpcache
 from .guess import initial_point
 from .homotopy import homotopy_solve
 from .phases import phase_plan
-from .simguess import GIVEN_APEX, find_walking_start, guess_from_gait
+from .simguess import find_walking_start, guess_from_gait
 from .transcription import GaitNLP, ObjectiveHook
 
 #: Shooting intervals per phase a mesh may have (``n_intervals``, ``min_intervals``,
@@ -38,10 +36,6 @@ MESH_LIMITS = (1, 200)
 #: How far outside the verification tolerances a converged solve may be and still count as
 #: :meth:`GaitProblem.converged` (the mesh's discretisation error, not a different gait).
 NEAR_TOLERANCE = 100.0
-
-#: Where a solve's initial guess came from (``GaitResult.guess``): a warm start, a gait the
-#: caller gave, the CASE's apex, the nearest atlas gait, the apex-height scan.
-GUESS_SOURCES = ("warm", "given", "apex", "atlas", "scan")
 
 SOLVED_IPOPT = ("Solve_Succeeded", "Solved_To_Acceptable_Level", "Feasible_Point_Found")  # all still verified
 INFEASIBLE_IPOPT = ("Infeasible_Problem_Detected", "Restoration_Failed",
@@ -134,15 +128,14 @@ def build_nlp(case: Case, free: list[tuple[str, str]], gait_free: bool, mesh: li
     process's cache, it is loaded from the disk cache or built and stored there
     (:func:`slipfit.ocp.nlpcache.cached_nlp`; ``nlp.cache_note`` says why it was not used)."""
     first = case.apex.leg if case.apex is not None else case.config.legs[0]
-    key = (case.config, tuple(free), case.gait_quantity, gait_free, tuple(mesh), opts.degree,
-           opts.scheme, first, hook_key if hook is not None else None, opts.regularisation,
-           tuple(PARAM_SPECS))
+    kw = dict(gait_quantity=case.gait_quantity, gait_free=bool(gait_free),
+              n_intervals=[int(n) for n in mesh], degree=int(opts.degree), scheme=opts.scheme,
+              first_leg=first, regularisation=float(opts.regularisation))
+    key = (case.config, tuple(free), hook_key if hook is not None else None, tuple(PARAM_SPECS),
+           *((k, tuple(v) if isinstance(v, list) else v) for k, v in kw.items()))
     nlp = _NLP_CACHE.get(key)
     if nlp is None:
-        kw = dict(gait_quantity=case.gait_quantity, gait_free=bool(gait_free),
-                  n_intervals=[int(n) for n in mesh], degree=int(opts.degree), scheme=opts.scheme,
-                  first_leg=first, regularisation=float(opts.regularisation))
-        structure = None  # the disk cache (slipfit.ocp.nlpcache): NLPs without a hook, own laws
+        structure = None  # the disk cache (slipfit.ocp.nlpcache): no hook, built-in laws only
         if hook is None and nlpcache.storable(case.config):
             structure = {"config": case.config.to_dict(), "free": [list(f) for f in free], **kw,
                          "param_names": list(PARAM_SPECS)}
@@ -180,6 +173,8 @@ class GaitResult:
     objective: float | None = None
     notes: list[str] = field(default_factory=list)
     ipopt_wall_s: float = 0.0
+    #: where the initial guess came from: "warm" (a result), "given" (the caller's gait), or
+    #: the source of :func:`slipfit.ocp.simguess.find_walking_start` ("apex", "atlas", "scan")
     guess: str = ""
 
     @property
@@ -211,14 +206,6 @@ class GaitResult:
         if self.case.scale is not None:
             out["outputs_si"] = sim.get("outputs_si") if sim else None
         return out
-
-
-def _with_cache_note(result: GaitResult) -> GaitResult:
-    """``result`` with the note of its NLP's disk cache, if the cache could not be used."""
-    note = getattr(result.nlp, "cache_note", None)
-    if note and note not in result.notes:
-        result.notes.append(note)
-    return result
 
 
 def _event_error(nlp_events: list[dict], gait: Gait) -> float:
@@ -272,35 +259,14 @@ class GaitProblem:
     def _walking_start(self, params: Params, gait_value: float | None = None, *,
                        use_atlas: bool = True) -> tuple[Gait | None, str, str]:
         """A forward simulation that walks over the NLP horizon (or None), the report, and
-        where it came from (:data:`GUESS_SOURCES`).
-
-        A given apex is simulated first; else the nearest gaits of the atlas
-        (:mod:`slipfit.ocp.atlas`) with these parameters; the apex-height scan is the fallback."""
+        where it came from (:func:`slipfit.ocp.simguess.find_walking_start`)."""
         c = self.case
         gv = c.gait_value if gait_value is None else gait_value
-        leg = c.apex.leg if c.apex is not None else c.config.legs[0]
-        steps = 1 if c.config.symmetric else 2
-        tried = ""
-        if c.apex is None and use_atlas:
-            near = atlas.nearest(c.config, params, leg, c.gait_quantity, gv)
-            for gait, dist in near:
-                a = atlas.start_apex(gait, c.config, leg, c.gait_quantity, gv, params)
-                if a is None:
-                    continue
-                try:
-                    g = simulate(c.config, params, a, steps)
-                except ValueError:
-                    continue
-                if g.ok:
-                    return g, (f"initial guess: simulation from the apex of the nearest walking atlas "
-                               f"gait (distance {dist:.2f}, {Path(gait.source).name})"), "atlas"
-            tried = (f" (the {len(near)} nearest atlas gaits did not walk with these parameters)"
-                     if near else f" (the atlas has no gait of {atlas.structure_name(c.config)})")
         kw = {c.gait_quantity: gv}
-        g, report = find_walking_start(c.config, params, steps, leg=leg,
-                                       apex_speed=kw.get("apex_speed"), energy=kw.get("energy"),
-                                       apex=c.apex)
-        return g, report + tried, "apex" if report == GIVEN_APEX else "scan"
+        return find_walking_start(c.config, params, 1 if c.config.symmetric else 2,
+                                  leg=c.apex.leg if c.apex is not None else c.config.legs[0],
+                                  apex_speed=kw.get("apex_speed"), energy=kw.get("energy"),
+                                  apex=c.apex, use_atlas=use_atlas)
 
     def converged(self, result: GaitResult) -> bool:
         """``result`` is solved, or IPOPT converged and its re-simulation walks the same gait,
@@ -362,21 +328,20 @@ class GaitProblem:
             # the atlas start did not lead to a verified gait: the apex-height scan's start
             scan = self.solve_once(params, gait_value, hook_values=hook_values, ipopt=ipopt,
                                    refinements=refinements, use_atlas=False)
-            scan.notes.append(f"from the atlas start: {res.status} ({res.message}); "
-                              f"solved from the apex-height scan's start instead"
-                              if scan.solved else f"from the atlas start: {res.status} ({res.message})")
+            scan.notes.append(f"from the atlas start: {res.status} ({res.message})"
+                              + ("; solved from the apex-height scan's start instead" if scan.solved else ""))
             scan.wall_s += res.wall_s
             res = scan
         if res.solved or warm is not None or not homotopy:
-            return _with_cache_note(res)
+            return res
         alt = homotopy_solve(self, params or self.case.params,
                              self.case.gait_value if gait_value is None else gait_value, hook_values,
                              use_atlas=use_atlas)
         if alt is not None and alt.solved:
             alt.notes.append(f"direct solve: {res.status} ({res.message}); solved by homotopy")
             alt.wall_s += res.wall_s
-            return _with_cache_note(alt)
-        return _with_cache_note(res)
+            return alt
+        return res
 
     def solve_once(self, params: Params | None = None, gait_value: float | None = None, *,
                    warm: GaitResult | None = None, hook_values: dict[str, Any] | None = None,
@@ -436,6 +401,9 @@ class GaitProblem:
             values = nlp.evaluate(x, pvec)
             sparams = params.with_values(values["params"])
             status_ipopt = stats.get("return_status", "unknown")
+            note = getattr(nlp, "cache_note", None)  # the disk cache could not be used: why
+            if note and note not in notes:
+                notes.append(note)
             common = dict(case=c, params=sparams, iterations=iterations, mesh=list(mesh), nlp=nlp, x=x,
                           lam_x=np.array(sol["lam_x"]).ravel(), lam_g=np.array(sol["lam_g"]).ravel(),
                           objective=float(sol["f"]), nlp_values={k: values[k] for k in ("outputs", "events")},

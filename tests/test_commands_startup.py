@@ -4,6 +4,7 @@ of import), nor the fitting layer (a behaviour test of what is imported, in a fr
 no timings)."""
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -57,6 +58,12 @@ assert code == 0, code
 def test_the_commands_still_load_on_demand():
     import slipfit.commands as commands
 
+    # every table row's module registers exactly the command of that row (the table of names
+    # and help lines the CLI lists without importing the modules cannot drift from them)
+    for c in commands.SUBCOMMANDS:
+        sub = argparse.ArgumentParser(prog="slipfit").add_subparsers()
+        commands.command_module(c.name).add_parser(sub)
+        assert list(sub.choices) == [c.name], (c, list(sub.choices))
     assert [m.__name__.rsplit(".", 1)[1] for m in commands.COMMANDS] == \
         [c.module for c in commands.SUBCOMMANDS]
     assert commands.command_module("ingest-dir") is commands.ingest_dir

@@ -53,7 +53,9 @@ def test_start_apex_from_energy_and_the_law_states():
 
 def test_walking_start_scan_reports_what_it_did():
     case = GaitProblem(cases.tan_case()).case
-    g, report = find_walking_start(case.config, case.params, 1, leg="R", apex_speed=0.35, energy=None)
+    g, report, source = find_walking_start(case.config, case.params, 1, leg="R", apex_speed=0.35,
+                                           energy=None)
+    assert source == "scan"
     assert g is not None and g.ok and "apex-height scan" in report
     plan = GaitProblem(cases.asymmetric_omega2_case()).plan
     with pytest.raises(ValueError, match="has no"):

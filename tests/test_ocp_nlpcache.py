@@ -132,6 +132,22 @@ def test_cache_folder_from_the_environment(tmp_path, monkeypatch):
     assert nlpcache.cache_dir() == tmp_path / "home" / ".cache" / "slipfit" / "nlp"
 
 
+def test_a_law_replacing_a_built_in_under_its_name_is_not_stored():
+    import dataclasses
+
+    from slipfit.models.laws import COP_LAWS, register_cop_law
+    from slipfit.models.params import ModelConfig
+
+    assert nlpcache.storable(ModelConfig("tan", "vbla"))
+    original = COP_LAWS["fixed"]
+    register_cop_law(dataclasses.replace(original), replace=True)  # same name, another record
+    try:
+        assert not nlpcache.storable(ModelConfig("fixed"))
+    finally:
+        register_cop_law(original, replace=True)
+    assert nlpcache.storable(ModelConfig("fixed"))
+
+
 def test_nlps_with_an_objective_hook_are_not_stored(cache):
     case = GaitProblem(ALL_CASES["geyer_2006"]()).case
     free = case.free_params()
@@ -195,6 +211,7 @@ def test_pruning_removes_the_least_recently_used_entries(cache):
     assert used[recent] > 1e9 + 10
     sizes = sum(p.stat().st_size for p in cache.glob("nlp-*"))
     removed = nlpcache.prune(cache, max_bytes=sizes // 2)
+    assert removed  # half the size cannot hold every entry
     oldest_first = sorted((t, n) for n, t in used.items())
     assert removed == [n for _, n in oldest_first[:len(removed)]] and recent not in removed
     assert sum(p.stat().st_size for p in cache.glob("nlp-*")) <= sizes // 2

@@ -12,8 +12,7 @@ import pytest
 
 from slipfit.commands.solution_map import parse_over
 from slipfit.models.case import ApexState, parse_case
-from slipfit.models.simulate import simulate
-from slipfit.models.stability import return_map_eigenvalues
+from slipfit.models.simulate import apex_energy_vx, simulate
 from slipfit.ocp.cases import geyer_2006_case
 from slipfit.ocp.solution_map import solution_map
 from slipfit.ocp.solve import GaitProblem
@@ -70,7 +69,7 @@ def test_row_map_points_agree_with_independent_cold_solves(rows_map):
     assert same_branch >= len(other_branch), other_branch
 
 
-def test_row_map_periodic_points_resimulate_periodic_and_eigenvalues_match(rows_map):
+def test_row_map_periodic_points_resimulate_periodic_and_their_stability_shows(rows_map):
     c = parse_case(geyer_2006_case())
     for _, r in rows_map[rows_map.solved].iterrows():
         pc = parse_case(_point_case(r.k, r.td_angle))
@@ -78,9 +77,19 @@ def test_row_map_periodic_points_resimulate_periodic_and_eigenvalues_match(rows_
                                    c.config.legs)
         gait = simulate(pc.config, pc.params, apex, 2)
         assert gait.ok and gait.periodicity_residual() < 1e-6
-        eig = return_map_eigenvalues(pc.config, pc.params, apex)
-        assert abs(np.max(np.abs(eig)) - r.max_abs_eig) < 1e-4
-        assert r.stable == bool(np.max(np.abs(eig)) < 1)
+        assert r.stable == bool(r.max_abs_eig < 1)
+        # the stability by its behaviour, not by the same eigenvalue code: an apex 1e-5 higher
+        # at the same energy, walked 25 steps, returns (stable) or drifts away / falls (unstable)
+        y1 = apex.y + 1e-5
+        pert = ApexState(apex.leg, apex.dx, y1,
+                         apex_energy_vx(pc.config, pc.params, apex.leg, apex.dx, y1, r.gait_value))
+        walk = simulate(pc.config, pc.params, pert, 25)
+        dev = (max(abs(walk.apexes[-1].dx - apex.dx), abs(walk.apexes[-1].y - apex.y))
+               if walk.ok else math.inf)
+        if r.max_abs_eig < 0.8:
+            assert dev < 1e-5, (r.k, r.td_angle, r.max_abs_eig, dev)
+        elif r.max_abs_eig > 1.3:
+            assert dev > 1e-5, (r.k, r.td_angle, r.max_abs_eig, dev)
 
 
 def test_serial_and_row_maps_agree_where_both_solved(rows_map):

@@ -46,6 +46,19 @@ def load_json(path: str, what: str = "JSON") -> Any:
                            f"{exc.colno}); a {what} file is a JSON object") from None
 
 
+def load_case(arg: str) -> dict[str, Any]:
+    """The CASE of a command line argument: ``builtin:NAME`` (:data:`slipfit.ocp.cases.ALL_CASES`)
+    or a CASE JSON file; :class:`InvalidInput` naming an unknown built-in or a bad file."""
+    if arg.startswith("builtin:"):
+        from slipfit.ocp.cases import ALL_CASES
+
+        name = arg.split(":", 1)[1]
+        if name not in ALL_CASES:
+            raise InvalidInput(f"unknown built-in case {name!r}; known: {sorted(ALL_CASES)}")
+        return ALL_CASES[name]()
+    return load_json(arg, "CASE")
+
+
 def _probe_writable(folder: Path, option: str, shown: str) -> None:
     """Create and remove a temporary file in ``folder`` (permission bits do not tell: root
     writes anywhere except on read-only file systems)."""

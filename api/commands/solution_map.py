@@ -19,12 +19,12 @@ import sys
 
 import numpy as np
 
-from slipfit.models.jsonio import write_json
+from slipfit.models.jsonio import jsonable, write_json
 from slipfit.models.paramspec import PARAM_SPECS
 from slipfit.ocp.cases import ALL_CASES as builtin_cases
 
 from . import HELP
-from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_dir, load_json
+from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_dir, load_case
 
 _SPEC = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z0-9_]+)?)=([^:]+):([^:]+):([^:]+)$")
 
@@ -94,13 +94,7 @@ def run(args: argparse.Namespace) -> int:
     if args.probe < 0:
         raise InvalidInput(f"--probe {args.probe}: must be >= 0 (0: off)")
     axes = [parse_over(t) for t in args.over]
-    if args.case.startswith("builtin:"):
-        cname = args.case.split(":", 1)[1]
-        if cname not in builtin_cases:
-            raise InvalidInput(f"unknown built-in case {cname!r}; known: {sorted(builtin_cases)}")
-        case = builtin_cases[cname]()
-    else:
-        case = load_json(args.case, "CASE")
+    case = load_case(args.case)
     c = parse_case(map_case(case))
     for name, vals, _ in axes:
         check_axis(c, name)
@@ -115,7 +109,6 @@ def run(args: argparse.Namespace) -> int:
     for name in (xn, yn):
         if _is_angle(name):
             df[f"{name}_deg"] = np.degrees(df[name])
-    from slipfit.models.jsonio import jsonable
 
     csv = out / "map.csv"
     df.drop(columns=["params"]).to_csv(csv, index=False)

@@ -8,7 +8,7 @@ from slipfit.models.status import SPEC_STATUSES, Status
 from slipfit.ocp.cases import ALL_CASES as builtin_cases
 
 from . import HELP
-from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_file, load_json, summarise
+from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_file, load_case, summarise
 
 
 def run(args: argparse.Namespace) -> int:
@@ -21,13 +21,7 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidInput(f"--intervals {args.intervals}: shooting intervals per phase must be "
                            f"{MESH_LIMITS[0]}-{MESH_LIMITS[1]} (default: chosen from the leg "
                            f"stiffness)")
-    if args.case.startswith("builtin:"):
-        name = args.case.split(":", 1)[1]
-        if name not in builtin_cases:
-            raise InvalidInput(f"unknown built-in case {name!r}; known: {sorted(builtin_cases)}")
-        case = builtin_cases[name]()
-    else:
-        case = load_json(args.case, "CASE")
+    case = load_case(args.case)
     opts = {}
     if args.intervals is not None:
         opts["n_intervals"] = args.intervals
