@@ -556,7 +556,6 @@ class GaitNLP:
             "lbg": self.lbg.tolist(), "ubg": self.ubg.tolist(),
             "out_keys": [list(k) for k in self._out_keys],
             "event_keys": [list(k) for k in self._event_keys],
-            "param_names": list(self.param_names),
         }
         return [nlp_fn, self._eval_outputs, self._eval_events, self._eval_apex, self._eval_params], meta
 
@@ -579,10 +578,8 @@ class GaitNLP:
         self.n_intervals = [n_intervals] * nph if isinstance(n_intervals, int) else list(n_intervals)
         self.colloc = collocation(degree, scheme)
         self.regularisation = regularisation
-        self.param_names = tuple(meta["param_names"])
-        if self.param_names != tuple(PARAM_NAMES):
-            raise ValueError(f"stored NLP declares parameters {list(self.param_names)}, "
-                             f"registered now: {list(PARAM_NAMES)}")
+        # the registered parameter names are part of the cache key (ocp/solve.py build_nlp)
+        self.param_names = tuple(PARAM_NAMES)
         if len(functions) != len(cls.FUNCTIONS) or [fn.name() for fn in functions] != list(cls.FUNCTIONS):
             raise ValueError(f"stored NLP functions {[fn.name() for fn in functions]}, "
                              f"expected {list(cls.FUNCTIONS)}")
