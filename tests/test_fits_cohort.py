@@ -327,7 +327,10 @@ def test_every_variant_gives_valid_options_for_every_stroke_subject():
         for variant in C.VARIANTS:
             opts = C.subject_options(s, variant, starts=2, seed=3)
             cfg = resolve_config(s, opts)          # raises on an invalid combination
-            assert all("." in f or f == "apex_speed" for f in cfg.free)
+            if variant == C.FIT_DEFAULTS_VARIANT:  # the fit's own defaults: nothing of its own
+                assert not {"model", "free", "targets"} & set(opts)
+            else:
+                assert all("." in f or f == "apex_speed" for f in cfg.free)
             assert opts["params"]["td_angle"] == s.params["td_angle"]    # the subject's own wins
             assert opts["seed"] == C.subject_seed(s.id, 3)
     seeds = {C.subject_seed(s.id) for s in stroke_cohort()}

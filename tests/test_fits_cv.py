@@ -20,6 +20,7 @@ from slipfit.fits.cohort.batch import run_one
 from slipfit.fits.cohort.cv import (OTHER_LEG, cv_summary, cv_table, cv_tasks, headline,
                                     held_out_keys, split_cv_variant, without_datum)
 from slipfit.fits.cohort.run import run_cohort
+from slipfit.fits.cohort.store import CohortStore
 from slipfit.fits.report.build import build_report
 from slipfit.fits.subjects.datasets import stroke_cohort
 from slipfit.fits.subjects.subject import Subject
@@ -86,6 +87,14 @@ def test_cv_predicts_the_true_values_and_exposes_the_corrupted_one(walkers, cv_r
             assert r.error_pct < 1.0
     s = res.cv_summary["variants"]["fp"]
     assert s["all"]["predictive"]["n_solved"] == s["all"]["predictive"]["n_attempted"] == 14
+    # SPEC sec. 9: each cross-validated FIT carries its held-out values' errors (as in cv.csv)
+    store = CohortStore(out)
+    for sid, g in table.groupby("subject_id"):
+        doc = store.read_fit(sid, "fp")
+        assert doc["cross_validation"]["mode"] == "leave-one-target-out"
+        for _, r in g.iterrows():
+            v = doc["predictive_errors_pct"][r.target]
+            assert (v if r.target == "speed" else v[r.leg]) == pytest.approx(r.error_pct)
     # summary.json (the ordinary fits' summary) leaves the CV fits out
     assert set(res.summary["variants"]) == {"fp"}
 

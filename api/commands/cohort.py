@@ -5,7 +5,7 @@ import argparse
 import os
 import sys
 
-from slipfit.fits.cohort.cv import CV_MODES, check_cv_mode, headline
+from slipfit.fits.cohort.cv import CV_FILES, CV_MODES, check_cv_mode, headline
 from slipfit.fits.cohort.run import run_cohort, stop_on_sigterm
 from slipfit.fits.cohort.summary import format_number
 from slipfit.fits.cohort.variants import VARIANTS
@@ -57,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
     if res.cv_summary:
         for name in res.cv_summary["variants"]:
             print("  " + headline(res.cv_summary, name))
-        print(f"cross-validation: {res.store.root / 'cv.csv'}, {res.store.root / 'cv_summary.json'}")
+        files = CV_FILES[res.cv_summary["mode"]]
+        print(f"cross-validation: {res.store.root / files[0]}, {res.store.root / files[1]}")
     print(f"results: {res.store.results_path}")
     return EXIT_OK if res.all_solved else EXIT_FAILED
 
@@ -66,11 +67,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     """Register ``slipfit cohort NAME_OR_FILE --models M1,M2 --out DIR [...]``."""
     p = subparsers.add_parser(
         "cohort", help=HELP["cohort"],
-        description="Fit every subject of a cohort (built-in 'stroke', or a CSV of subjects in the "
-                    "columns of Subject.to_row) with each model variant; one JSON per fit in "
+        description="Fit every subject of a cohort (built-in 'stroke', a CSV of subjects in the "
+                    "columns of Subject.to_row, or a folder of subject JSON files) with each model "
+                    "variant; one JSON per fit in "
                     "DIR/fits/, DIR/results.csv, DIR/summary.md. A rerun skips finished fits. "
                     "Exit 0: all solved, 1: some not solved, 2: invalid input, 130: interrupted.")
-    p.add_argument("source", metavar="NAME_OR_FILE", help="'stroke' or a subjects CSV file")
+    p.add_argument("source", metavar="NAME_OR_FILE",
+                   help="'stroke', a subjects CSV file (e.g. slipfit ingest-dir's trials.csv) or a "
+                        "folder of subject JSON files")
     p.add_argument("--models", default=FIT_DEFAULT_COP,
                    help=f"comma-separated variants ({', '.join(VARIANTS)}); default {FIT_DEFAULT_COP}")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -84,7 +88,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="skip the free parameters' identifiability (on by default)")
     p.add_argument("--cv", default=None, metavar="MODE",
                    help=f"also cross-validate: {', '.join(CV_MODES)} (each target value left out in "
-                        "turn and predicted by the fit to the rest; DIR/cv.csv, DIR/cv_summary.json)")
+                        "turn and predicted by the fit to the rest: DIR/cv.csv, DIR/cv_summary.json; "
+                        "or each trial of a participant predicted at its walking speed from the fit "
+                        "of another trial: DIR/cv_trials.csv, DIR/cv_trials_summary.json)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
     return p

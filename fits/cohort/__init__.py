@@ -12,10 +12,11 @@ from .cv import CV_MODES, cv_summary, cv_table, cv_tasks, write_cv
 from .run import CohortRun, build_tasks, load_subjects, run_cohort, stop_on_sigterm
 from .store import CohortStore, StoredFit, StoreError, fit_row, load_store, resimulate
 from .summary import cohort_summary, summary_markdown, thesis_symmetry_table, write_summary
-from .variants import SPATIOTEMPORAL_TARGETS, VARIANTS, resolve_variants, subject_options, subject_seed
+from .variants import (FIT_DEFAULTS_VARIANT, SPATIOTEMPORAL_TARGETS, VARIANTS, resolve_variants,
+                       subject_options, subject_seed)
 
 __all__ = ["CV_MODES", "cv_summary", "cv_table", "cv_tasks", "write_cv", "FitTask", "run_one", "run_tasks", "CohortRun", "build_tasks", "load_subjects",
            "run_cohort", "stop_on_sigterm", "CohortStore", "StoredFit", "StoreError", "fit_row",
            "load_store", "resimulate", "cohort_summary", "summary_markdown",
-           "thesis_symmetry_table", "write_summary", "SPATIOTEMPORAL_TARGETS", "VARIANTS",
+           "thesis_symmetry_table", "write_summary", "SPATIOTEMPORAL_TARGETS", "VARIANTS", "FIT_DEFAULTS_VARIANT",
            "resolve_variants", "subject_options", "subject_seed"]

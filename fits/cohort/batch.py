@@ -76,6 +76,42 @@ class FitTask:
     def key(self) -> tuple[str, str]:
         return (self.subject_id, self.model_variant)
 
+    #: What the task's document describes (its unit in the progress bar).
+    unit = "fit"
+
+    def run(self, options: Mapping[str, Any]) -> dict[str, Any]:
+        """The fit's document (``FitResult.to_dict()``) with ``options`` (the task's, with the
+        timeout's IPOPT option)."""
+        from ..fitting.fit import fit
+
+        return fit(Subject.from_dict(self.subject), **options).to_dict()
+
+
+@dataclass
+class PredictTask(FitTask):
+    """One prediction of a batch: a stored solved fit walking at another trial's speed
+    (:func:`slipfit.fits.fitting.predict.predict`), stored as ``(subject, model_variant)`` of the
+    predicted trial (``subject`` is that trial's dict; ``options`` name the fit and the speed, so
+    that a rerun redoes a prediction whose fit changed).
+
+    Parameters
+    ----------
+    fit : dict
+        The stored fit document the prediction starts from.
+    walking_speed_mps : float
+        The walking speed to predict at, m/s (the predicted trial's measured speed).
+    """
+
+    fit: dict[str, Any] = field(default_factory=dict)
+    walking_speed_mps: float = 0.0
+    unit = "prediction"
+
+    def run(self, options: Mapping[str, Any]) -> dict[str, Any]:
+        """The RESULT of the prediction (SPEC sec. 9), without intervals."""
+        from ..fitting.predict import predict
+
+        return predict(self.fit, walking_speed=self.walking_speed_mps, intervals=False)
+
 
 # ---------------------------------------------------------------------- one fit
 def fit_options_with_timeout(options: Mapping[str, Any], timeout_s: float | None) -> dict[str, Any]:
@@ -196,7 +232,8 @@ def _empty_doc(wall_s: float) -> dict[str, Any]:
 
 
 def run_one(task: FitTask) -> dict[str, Any]:
-    """Fit one task; returns its store document (see :mod:`slipfit.fits.cohort.store`).
+    """Run one task (a fit, or a :class:`PredictTask`); returns its store document (see
+    :mod:`slipfit.fits.cohort.store`).
 
     The document is ``FitResult.to_dict()`` (or a stub without a gait) with ``status`` a fit's
     (solved, or the SPEC status of the start closest to a solution), timeout, or error (the fit
@@ -204,15 +241,15 @@ def run_one(task: FitTask) -> dict[str, Any]:
     ``model_variant``, ``fit_options`` (as given, before the timeout's IPOPT option) and ``batch``
     {``wall_s`` (s), ``timeout_s``, ``timeout_kind``, ``host``, ``pid``}.
     """
-    from ..fitting.fit import fit
-
     t0 = time.perf_counter()
     subject = Subject.from_dict(task.subject)
     options = fit_options_with_timeout(task.options, task.timeout_s)
     kind = "none"
     try:
-        res, kind = call_with_timeout(lambda: fit(subject, **options), task.timeout_s)
-        doc = res.to_dict()
+        res, kind = call_with_timeout(lambda: task.run(options), task.timeout_s)
+        doc = dict(res)
+        for name, value in _empty_doc(time.perf_counter() - t0).items():  # a RESULT has fewer fields
+            doc.setdefault(name, value)
         if task.timeout_s is not None and doc["status"] != Status.SOLVED and WALL_TIME_STATUS in str(doc["message"]):
             doc["message"] = (f"timeout: IPOPT stopped at its {task.timeout_s:g} s wall-time limit "
                               f"(max_wall_time); the fit's own result: {doc['status']}: {doc['message']}")
@@ -223,7 +260,7 @@ def run_one(task: FitTask) -> dict[str, Any]:
         doc = _empty_doc(wall)
         doc["status"] = str(Status.TIMEOUT)
         # the wall time goes to batch.wall_s: the message stays the same from run to run
-        doc["message"] = f"timeout: the fit ran over its {task.timeout_s:g} s budget and was stopped"
+        doc["message"] = f"timeout: the {task.unit} ran over its {task.timeout_s:g} s budget and was stopped"
     except Exception as exc:  # a fit that throws is an "error" fit (refit by a rerun), not a failed batch
         doc = _empty_doc(time.perf_counter() - t0)
         doc["status"] = str(Status.ERROR)
@@ -328,7 +365,8 @@ def run_tasks(tasks: Sequence[FitTask], *, workers: int = 1, scheduler: Any = No
     else:
         stream = _pool(tasks, min(workers, len(tasks)))
     done: dict[tuple[str, str], dict[str, Any]] = {}
-    with tqdm(total=len(tasks), desc=desc, unit="fit", disable=not progress) as bar:
+    unit = tasks[0].unit if tasks else "fit"
+    with tqdm(total=len(tasks), desc=desc, unit=unit, disable=not progress) as bar:
         for doc in stream:
             done[(doc["subject_id"], doc["model_variant"])] = doc
             if on_done is not None:

@@ -40,12 +40,21 @@ from .batch import FitTask
 from .store import CohortStore, now_iso, write_json_atomic
 from .variants import subject_options
 
-#: Cross-validation schemes of ``slipfit cohort --cv``.
-CV_MODES = ("leave-one-target-out",)
+#: Cross-validation schemes of ``slipfit cohort --cv``: this module's, and each trial of a
+#: participant predicted from the fit of another (:mod:`.cv_trials`).
+CV_TARGETS = "leave-one-target-out"
+CV_TRIALS = "leave-one-trial-out"
+CV_MODES = (CV_TARGETS, CV_TRIALS)
+#: The files each scheme writes into a cohort folder: (table, summary).
+CV_FILES = {CV_TARGETS: ("cv.csv", "cv_summary.json"),
+            CV_TRIALS: ("cv_trials.csv", "cv_trials_summary.json")}
 #: Separator of a CV task's model variant: ``"<variant>/cv:<held-out label>"``.
 CV_TAG = "/cv:"
 #: The no-model baseline of a per-leg value: the other leg's measured value.
 OTHER_LEG = "other_leg"
+#: What each no-model baseline is (the summary's ``baseline_what``, the report's row label).
+BASELINES = {OTHER_LEG: "the other leg's measured value (per-leg values)",
+             "other_trial": "the same participant's other trial's measured value"}
 #: Target name of the walking speed in a fit's target set (per gait, no leg).
 SPEED = "speed"
 #: ``cv.csv`` columns, in order.
@@ -158,7 +167,7 @@ def without_datum(subject: Subject, name: str, leg: str | None) -> Subject:
 def cv_tasks(subjects: Sequence[Subject], models: Sequence[str], *, starts: int = 8, seed: int = 0,
              timeout_s: float | None = None, solve_options: Mapping[str, Any] | None = None,
              variants: Mapping[str, Mapping[str, Any]] | None = None,
-             mode: str = "leave-one-target-out") -> list[FitTask]:
+             mode: str = CV_TARGETS) -> list[FitTask]:
     """The CV tasks of a batch: for each variant, subject and held-out value (:func:`held_out_keys`
     of the ordinary fit's options), a fit of :func:`without_datum` with the variant's options for
     that reduced subject (same multistart seed as the ordinary fit; no identifiability; a walking
@@ -167,7 +176,9 @@ def cv_tasks(subjects: Sequence[Subject], models: Sequence[str], *, starts: int 
     from ..fitting.options import resolve_config
 
     check_cv_mode(mode)
-    out = []
+    out: list[FitTask] = []
+    if mode != CV_TARGETS:   # leave-one-trial-out adds predictions, not fits (.cv_trials)
+        return out
     for variant in models:
         for s in subjects:
             base = subject_options(s, variant, starts=starts, seed=seed, identifiability=False,
@@ -291,25 +302,27 @@ def _dof(doc: Mapping[str, Any] | None) -> dict[str, Any] | None:
 
 
 def cv_summary(table: pd.DataFrame, docs: Mapping[tuple[str, str], Mapping[str, Any]],
-               mode: str = "leave-one-target-out") -> dict[str, Any]:
-    """Per variant: ``predictive`` (the CV fits), ``fitted`` (the ordinary fits, same values),
-    ``other_leg`` (the no-model baseline, per-leg values), each as :func:`error_stats`, for all
-    held-out values and for the thesis' six spatio-temporal ones; ``thesis`` (Tables 4.5/4.6);
-    ``dof`` of each subject's ordinary fit and the range over its CV fits."""
+               mode: str = CV_TARGETS, baseline: str = OTHER_LEG) -> dict[str, Any]:
+    """Per variant: ``predictive`` (the CV fits or predictions), ``fitted`` (the ordinary fits,
+    same values), the no-model ``baseline`` (a column of ``table``: ``other_leg``, or
+    ``other_trial`` for :mod:`.cv_trials`), each as :func:`error_stats`, for all held-out values
+    and for the thesis' six spatio-temporal ones; ``thesis`` (Tables 4.5/4.6); ``dof`` of each
+    subject's ordinary fit and the range over its CV fits."""
     from ..subjects.datasets import THESIS_HEADLINE_LAW, THESIS_TABLES
 
     out: dict[str, Any] = {"generated": now_iso(), "mode": mode, "threshold_pct": GOOD_ERROR_PCT,
                            "errors": "|100 (model - data) / data| (%); a CV fit not solved is a miss "
                                      "(inf: counted, never below the threshold)",
+                           "baseline": baseline, "baseline_what": BASELINES[baseline],
                            "variants": {}}
     for variant, g in table.groupby("variant", sort=False):
         six = g[g.target.isin(SPATIOTEMPORAL_OUTPUTS)]
-        base = g[g[OTHER_LEG].notna()]
+        base = g[g[baseline].notna()]
 
         def block(rows):
             return {"predictive": error_stats(list(rows.error_pct), list(rows.status)),
                     "fitted": error_stats(list(rows.fitted_error_pct), list(rows.fitted_status)),
-                    OTHER_LEG: error_stats(list(rows[f"{OTHER_LEG}_error_pct"].dropna()))}
+                    baseline: error_stats(list(rows[f"{baseline}_error_pct"].dropna()))}
 
         law = variant if variant in THESIS_TABLES else THESIS_HEADLINE_LAW
         dof = {}
@@ -341,14 +354,16 @@ def _pct(v: Any) -> str:
 
 def headline(summary: Mapping[str, Any], variant: str) -> str:
     """One line: ``predictive median X % (share < 10 %: Y, n/N solved) | fitted X % | other-leg
-    baseline X % | thesis X %``."""
+    baseline X % | thesis X %`` (``other-trial baseline`` for leave-one-trial-out)."""
     s = summary["variants"][variant]["all"]
-    p, f, b = s["predictive"], s["fitted"], s[OTHER_LEG]
+    baseline = summary.get("baseline", OTHER_LEG)
+    p, f, b = s["predictive"], s["fitted"], s[baseline]
     th = (summary["variants"][variant].get("thesis") or {}).get("all") or {}
     share = "-" if p["share_below_10"] is None else f"{p['share_below_10']:.2f}"
     return (f"{variant}: predictive median {_pct(p['median_pct'])} % (share < 10 %: {share}, "
             f"{p['n_solved']}/{p['n_attempted']} solved) | fitted {_pct(f['median_pct'])} % | "
-            f"other-leg baseline {_pct(b['median_pct'])} % | thesis {_pct(th.get('median_pct'))} %")
+            f"{baseline.replace('_', '-')} baseline {_pct(b['median_pct'])} % | "
+            f"thesis {_pct(th.get('median_pct'))} %")
 
 
 def json_safe(obj: Any) -> Any:
@@ -362,24 +377,65 @@ def json_safe(obj: Any) -> Any:
     return obj
 
 
+def predictive_errors(table: pd.DataFrame) -> dict[tuple[str, str], dict[str, Any]]:
+    """``{(subject_id, variant): {output: {leg: %} or %}}``: each subject's held-out values'
+    |errors| (SPEC sec. 9 ``predictive_errors_pct``; the median where several predictions of one
+    value exist, e.g. from several other trials; None for a miss)."""
+    out: dict[tuple[str, str], dict[str, Any]] = {}
+    for (sid, variant, name), g in table.groupby(["subject_id", "variant", "target"], sort=False):
+        rec = out.setdefault((sid, variant), {})
+        for leg, h in g.groupby(g.leg.fillna(""), sort=False):
+            e = [float(x) for x in h.error_pct]
+            v = None if not all(math.isfinite(x) for x in e) else float(np.median(e))
+            if leg:
+                rec.setdefault(name, {})[leg] = v
+            else:
+                rec[name] = v
+    return out
+
+
+def write_cv_files(store: CohortStore, table: pd.DataFrame, summary: Mapping[str, Any],
+                   docs: Mapping[tuple[str, str], Mapping[str, Any]]) -> None:
+    """Write a scheme's table and summary (:data:`CV_FILES`) and add its ``predictive_errors_pct``
+    and ``cross_validation`` {mode, files} to each cross-validated subject's ordinary fit."""
+    mode = summary["mode"]
+    csv_name, json_name = CV_FILES[mode]
+    table.to_csv(store.root / csv_name, index=False)
+    write_json_atomic(store.root / json_name, json_safe(summary))
+    for key, errors in predictive_errors(table).items():
+        doc = docs.get(key)
+        if doc is None or doc.get("status") is None:
+            continue
+        doc = dict(doc)
+        doc["predictive_errors_pct"] = errors
+        doc["cross_validation"] = {"mode": mode, "table": csv_name, "summary": json_name}
+        store.write_fit(doc)
+
+
 def write_cv(out: str | Path, subjects: Sequence[Subject], tasks: Sequence[FitTask],
-             mode: str = "leave-one-target-out") -> dict[str, Any]:
+             mode: str = CV_TARGETS) -> dict[str, Any]:
     """Write ``DIR/cv.csv`` (:func:`cv_table`) and ``DIR/cv_summary.json`` (:func:`cv_summary`)
-    from the fits stored in ``out``; returns the summary."""
+    from the fits stored in ``out`` (and each subject's ``predictive_errors_pct``); returns the
+    summary."""
     store = CohortStore(out)
     docs = {(d["subject_id"], d["model_variant"]): d for d in store.fits()}
     table = cv_table(docs, subjects, tasks)
     summary = cv_summary(table, docs, mode)
-    table.to_csv(store.root / "cv.csv", index=False)
-    write_json_atomic(store.root / "cv_summary.json", json_safe(summary))
+    write_cv_files(store, table, summary, docs)
     return summary
 
 
-def read_cv_summary(directory: str | Path) -> dict[str, Any] | None:
-    """``DIR/cv_summary.json`` with "inf" back to inf, or None when the store has none."""
+def read_cv_summaries(directory: str | Path) -> list[dict[str, Any]]:
+    """Every cross-validation summary of a cohort folder (:data:`CV_FILES` order)."""
+    return [s for s in (read_cv_summary(directory, m) for m in CV_MODES) if s is not None]
+
+
+def read_cv_summary(directory: str | Path, mode: str = CV_TARGETS) -> dict[str, Any] | None:
+    """The summary of ``mode`` (:data:`CV_FILES`) with "inf" back to inf, or None when the store
+    has none."""
     import json
 
-    p = Path(directory) / "cv_summary.json"
+    p = Path(directory) / CV_FILES[mode][1]
     if not p.is_file():
         return None
 

@@ -30,7 +30,8 @@ from slipfit.models.status import Status
 
 from ..subjects.subject import Subject
 from .batch import FitTask, run_tasks
-from .cv import check_cv_mode, cv_tasks, write_cv
+from .cv import CV_TRIALS, check_cv_mode, cv_tasks, write_cv
+from .cv_trials import predict_tasks, trial_pairs, write_cv_trials
 from .store import CohortStore, fit_row, now_iso
 from .summary import write_summary
 from .variants import VARIANTS, resolve_variants, subject_options
@@ -84,6 +85,21 @@ def _subjects_from_csv(path: Path) -> list[Subject]:
     return subjects
 
 
+def _subjects_from_dir(path: Path) -> list[Subject]:
+    """Every ``*.json`` SUBJECT in the folder (file name order; e.g. ``slipfit ingest-dir``'s
+    ``subjects/``); ValueError naming the file that is not one."""
+    files = sorted(path.glob("*.json"))
+    if not files:
+        raise ValueError(f"{path}: a cohort folder without subject JSON files (*.json)")
+    subjects = []
+    for f in files:
+        try:
+            subjects.append(Subject.from_json(f))
+        except (OSError, ValueError, TypeError) as exc:
+            raise ValueError(f"{f}: not a subject: {exc}") from None
+    return subjects
+
+
 def load_subjects(source: str | Path | Sequence[Subject | Mapping[str, Any]],
                   subject_ids: Sequence[str] | str | None = None) -> tuple[list[Subject], dict[str, Any]]:
     """Subjects of a cohort and a description of their source (for ``config.json``).
@@ -92,7 +108,8 @@ def load_subjects(source: str | Path | Sequence[Subject | Mapping[str, Any]],
     ----------
     source : str, path or sequence
         ``"stroke"`` (the 15 stroke survivors of thesis Tables 4.1/4.2,
-        :func:`slipfit.fits.subjects.datasets.stroke_cohort`), a CSV file with one subject per row
+        :func:`slipfit.fits.subjects.datasets.stroke_cohort`), a folder of SUBJECT JSON files
+        (``*.json``, e.g. ``slipfit ingest-dir``'s ``subjects/``), a CSV file with one subject per row
         (columns of :meth:`Subject.to_row`; ``id``, ``mass_kg``, ``leg_length_m`` and at least one
         ``target.*`` column required), or Subjects / subject dicts.
     subject_ids : list or "id1,id2", optional
@@ -108,11 +125,15 @@ def load_subjects(source: str | Path | Sequence[Subject | Mapping[str, Any]],
                                     "what": "thesis Tables 4.1 and 4.2 (slipfit.fits.subjects.datasets.stroke_cohort)"}
         else:
             path = Path(name)
-            if not path.is_file():
+            if path.is_dir():
+                subjects = _subjects_from_dir(path)
+                desc = {"kind": "folder", "path": str(path.resolve())}
+            elif not path.is_file():
                 raise ValueError(f"cohort {name!r}: neither a built-in cohort {list(BUILTIN_COHORTS)} "
-                                 "nor an existing CSV file")
-            subjects = _subjects_from_csv(path)
-            desc = {"kind": "csv", "path": str(path.resolve())}
+                                 "nor an existing CSV file or folder of subject JSON files")
+            else:
+                subjects = _subjects_from_csv(path)
+                desc = {"kind": "csv", "path": str(path.resolve())}
     else:
         subjects = [s if isinstance(s, Subject) else Subject.from_dict(s) for s in source]
         desc = {"kind": "python", "n": len(subjects)}
@@ -253,10 +274,12 @@ def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: 
         See :func:`subject_options`.
     summary : bool
         Write ``summary.json`` and ``summary.md`` at the end.
-    cv : "leave-one-target-out", optional
+    cv : "leave-one-target-out" or "leave-one-trial-out", optional
         Also run the cross-validation fits (:mod:`.cv`: one task per subject, variant and
         held-out target value, stored like any other fit) and write ``cv.csv`` and
-        ``cv_summary.json`` (``CohortRun.cv_summary``).
+        ``cv_summary.json``; or, after the fits, predict each trial of a participant from the
+        fit of each of its other trials (:mod:`.cv_trials`, stored like fits) and write
+        ``cv_trials.csv`` and ``cv_trials_summary.json`` (``CohortRun.cv_summary``).
 
     A pair whose JSON is stored with a final status (solved, failed) and the same fit options is
     skipped; timeouts, lost workers and everything else are (re)fitted.  Each finished fit is
@@ -295,6 +318,15 @@ def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: 
         try:
             run_tasks(pending, workers=workers, scheduler=scheduler, progress=progress,
                       on_done=record, desc=f"cohort {Path(out).name}")
+            if cv == CV_TRIALS:  # the predictions need the fits: a second round
+                pairs, _ = trial_pairs(subjects)
+                ptasks = predict_tasks(pairs, names, record.docs, timeout_s)
+                pdocs, ppending, pskipped = _split_done(store, ptasks)
+                docs.update(pdocs)
+                run.update(n_predictions=len(ptasks), n_predictions_skipped=len(pskipped))
+                run_tasks(ppending, workers=workers, scheduler=scheduler, progress=progress,
+                          on_done=record, desc=f"predict {Path(out).name}")
+                pending = [*pending, *ppending]
         finally:
             run.update(finished=now_iso(), n_fitted=len(record.fitted),
                        interrupted=len(record.fitted) < len(pending))
@@ -308,7 +340,9 @@ def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: 
                            skipped, problems=dict(store.problems), lock_note=lock.note)
         if summary:
             result.summary = write_summary(store.root)
-        if cv is not None:
+        if cv == CV_TRIALS:
+            result.cv_summary = write_cv_trials(store.root, subjects, names)
+        elif cv is not None:
             result.cv_summary = write_cv(store.root, subjects, extra, cv)
     return result
 

@@ -47,7 +47,11 @@ def law_variants() -> dict[str, dict[str, Any]]:
 #: Parameter names without a leg (``"k"``) are freed per leg for an asymmetric subject (``k.MP``,
 #: ``k.LP``) and once for a symmetric one; ``params`` are start values (non-dimensional) that a
 #: subject's own ``params`` override (e.g. the measured touchdown angles of the stroke cohort).
-VARIANTS: dict[str, dict[str, Any]] = law_variants()
+#: ``"defaults"``: no options of its own, the fit's defaults for each subject (the real-walking
+#: defaults for a subject with GRF curves, :data:`slipfit.fits.fitting.options.REAL_WALKING_DEFAULTS`;
+#: otherwise the subject's own model, params and free quantities).
+FIT_DEFAULTS_VARIANT = "defaults"
+VARIANTS: dict[str, dict[str, Any]] = {**law_variants(), FIT_DEFAULTS_VARIANT: {}}
 
 #: Provenance key of a subject's start apex speed (m/s): Table 4.1 for the stroke cohort.
 APEX_SPEED_KEY = "apex_speed_mps_table_4_1"

@@ -42,7 +42,7 @@ import pandas as pd
 
 from slipfit.models.status import Status
 
-from ..cohort.cv import is_cv_variant, json_safe, read_cv_summary
+from ..cohort.cv import CV_TARGETS, is_cv_variant, json_safe, read_cv_summaries
 from ..cohort.store import StoredFit, StoreError, load_store, read_json_object, safe_name
 from ..fitting.metrics import GOOD_ERROR_PCT, median_and_share
 from .estimation import estimation_blocks
@@ -281,7 +281,7 @@ def build_report(directory: str | Path, *, solution_map: bool = True,
     # cross-validation fits are summarised by the lead table (cv_summary.json), not drawn
     cv_fits = [f for f in fits if is_cv_variant(f.model)]
     fits = [f for f in fits if not is_cv_variant(f.model)] or fits
-    cv = read_cv_summary(d)
+    cvs = read_cv_summaries(d)
     if map_grid < 1:
         raise StoreError(f"map_grid = {map_grid} must be >= 1")
     fig_dir = d / FIGURES_DIR
@@ -312,7 +312,7 @@ def build_report(directory: str | Path, *, solution_map: bool = True,
     keep = {Path(p).name for p in written} | ({Path(map_csv).name} if map_csv else set())
     _clean_figures(fig_dir, keep)
 
-    lead = _lead_blocks(d, fits, cv, len(cv_fits))
+    lead = _lead_blocks(d, fits, cvs, len(cv_fits))
     blocks = [("h1", f"slipfit report: {d.name}")] + lead + _blocks(
         d, fits, table, figs, heat, map_png, map_text, solution_map, config, summary, notes, subjects)[1:]
     md = d / "report.md"
@@ -329,36 +329,51 @@ REPORT_SUMMARY = ("report_summary.json", "report_summary.csv")
 """The report's own summary files: the lead table (and the fits' degrees of freedom)."""
 
 
-def _lead_blocks(d: Path, fits: Sequence[StoredFit], cv: Mapping[str, Any] | None,
+def _lead_blocks(d: Path, fits: Sequence[StoredFit], cvs: Sequence[Mapping[str, Any]],
                  n_cv_fits: int) -> list[Block]:
     """The first page: the predictive (CV) error beside the fitted error, the no-model baseline
-    and the thesis' Table 4.5/4.6, and each fit's free quantities vs independent data; or that
-    no cross-validation was run.  Also written to ``DIR/report_summary.json`` / ``.csv``."""
-    dof = dof_table(fits, cv)
+    and the thesis' Table 4.5/4.6 (one table per cross-validation scheme run on the store), and
+    each fit's free quantities vs independent data; or that no cross-validation was run.  Also
+    written to ``DIR/report_summary.json`` / ``.csv``."""
+    loto = next((c for c in cvs if c.get("mode") == CV_TARGETS), None)
+    dof = dof_table(fits, loto)
     b: list[Block] = [("h2", "Predictive vs fitted error")]
-    lead = None
-    if cv is None:
+    leads = []
+    if not cvs:
         b.append(("p", "No cross-validation was run on this store (`slipfit cohort ... --cv "
-                       "leave-one-target-out`): every error in this report is a FITTED error (the "
-                       "model matched the data it was given), not a prediction."))
-    else:
+                       "leave-one-target-out`, or `--cv leave-one-trial-out` for participants with "
+                       "several trials): every error in this report is a FITTED error (the model "
+                       "matched the data it was given), not a prediction."))
+    for cv in cvs:
         lead = cv_lead_table(cv)
-        b.append(("p", f"Cross-validation ({cv.get('mode')}, {n_cv_fits} CV fits in the store): each "
-                       "target value was left out in turn (absent from the objective and every "
-                       "constraint), the subject refitted, and the value predicted by the fitted "
-                       "gait. |relative error| %; a CV fit not solved is a miss (error inf, never "
-                       "below 10 %). The thesis' numbers are FITTED errors (Err_sim), not "
-                       "predictions. Rows per held-out value: `cv.csv`."))
+        leads.append(lead)
+        if cv.get("mode") == CV_TARGETS:
+            what = (f"Cross-validation ({cv.get('mode')}, {n_cv_fits} CV fits and predictions in "
+                    "the store): each target value was left out in turn (absent from the objective "
+                    "and every constraint), the subject refitted, and the value predicted by the "
+                    "fitted gait. Rows per held-out value: `cv.csv`.")
+        else:
+            alone = (cv.get("not_cross_validated") or {}).get("subjects") or []
+            what = (f"Cross-validation ({cv.get('mode')}): each trial of a participant "
+                    f"({len(cv.get('participants') or [])} participants, {len(cv.get('pairs') or [])} "
+                    "ordered pairs of trials) predicted at its measured walking speed from the fit "
+                    "of another trial of the same participant (the fitted legs and COP law kept), "
+                    f"against copying the other trial's values. {len(alone)} subject(s) without "
+                    "another trial are not cross-validated. Rows per predicted value: `cv_trials.csv`.")
+        b.append(("p", what + " |relative error| %; a prediction not solved is a miss (error inf, "
+                       "never below 10 %). The thesis' numbers are FITTED errors (Err_sim), not "
+                       "predictions."))
         b.append(("table", lead))
+    lead_all = pd.concat(leads, ignore_index=True) if leads else None
     b.append(("p", "Degrees of freedom of each fit: free quantities, those the periodicity fixes, "
                    "effective unknowns and independent data (the fit's `dof` record)."))
     b.append(("table", dof))
-    out = {"cross_validation": None if cv is None else cv.get("mode"),
-           "lead_table": None if lead is None else json_safe(lead.to_dict(orient="records")),
+    out = {"cross_validation": [c.get("mode") for c in cvs] or None,
+           "lead_table": None if lead_all is None else json_safe(lead_all.to_dict(orient="records")),
            "dof": json_safe(dof.to_dict(orient="records")),
            "ratio_intervals": json_safe(interval_rows(fits)[1].to_dict(orient="records"))}
     (d / REPORT_SUMMARY[0]).write_text(json.dumps(out, indent=2), encoding="utf-8")
-    (lead if lead is not None else pd.DataFrame(
+    (lead_all if lead_all is not None else pd.DataFrame(
         [{"error": "no cross-validation was run", "median_pct": None}])).to_csv(d / REPORT_SUMMARY[1], index=False)
     return b
 

@@ -171,23 +171,29 @@ def _num(v: Any) -> float | None:
 
 
 # ---------------------------------------------------------------------- cross-validation
-#: Rows of the report's lead table: (label, part of a cv_summary variant block, errors subset).
-_CV_ROWS = (("predictive (leave-one-target-out CV), every held-out value", "predictive", "all"),
-            ("predictive (CV), the thesis' six spatio-temporal values", "predictive", "six"),
+#: Rows of the report's lead table: (label, part of a cv_summary variant block, errors subset);
+#: ``{mode}`` and ``{baseline}`` are the summary's.
+_CV_ROWS = (("predictive ({mode} CV), every held-out value", "predictive", "all"),
+            ("predictive ({mode} CV), the thesis' six spatio-temporal values", "predictive", "six"),
             ("fitted (the ordinary fit), the same values", "fitted", "all"),
             ("fitted, the six", "fitted", "six"),
-            ("no-model baseline: the other leg's measured value (per-leg values)", "other_leg", "all"))
+            ("no-model baseline: {baseline}", None, "all"))
 
 
 def cv_lead_table(cv_summary: Mapping[str, Any]) -> pd.DataFrame:
     """The report's first table: per model variant, the predictive (CV) error, the fitted error,
-    the no-model baseline and the thesis' Err_sim (Table 4.5/4.6), each as median |error| (%),
-    share below 10 % and n solved / attempted (a CV fit not solved is a miss, counted)."""
+    the no-model baseline (the summary's: the other leg's or the other trial's value) and the
+    thesis' Err_sim (Table 4.5/4.6), each as median |error| (%), share below 10 % and n solved /
+    attempted (a CV fit or prediction not solved is a miss, counted)."""
     rows = []
+    mode = cv_summary.get("mode", "leave-one-target-out")
+    baseline = cv_summary.get("baseline", "other_leg")
+    what = cv_summary.get("baseline_what", "the other leg's measured value (per-leg values)")
     for variant, v in (cv_summary.get("variants") or {}).items():
         for label, part, subset in _CV_ROWS:
-            s = (v.get(subset) or {}).get(part) or {}
-            rows.append({"model": variant, "error": label, "median_pct": _num(s.get("median_pct")),
+            s = (v.get(subset) or {}).get(part or baseline) or {}
+            rows.append({"model": variant, "error": label.format(mode=mode, baseline=what),
+                         "median_pct": _num(s.get("median_pct")),
                          "share_below_10": _num(s.get("share_below_10")),
                          "solved / attempted": f"{s.get('n_solved', 0)}/{s.get('n_attempted', 0)}"})
         th = v.get("thesis") or {}
