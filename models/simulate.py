@@ -353,6 +353,8 @@ class Gait:
         Right-hand-side evaluations (for ``rk``: 13 per Runge-Kutta step, inside CasADi).
     method : str
         Integrator (:data:`METHODS`).
+    rtol, atol : float
+        The integrator's tolerances (of its DOP853 error norm).
     """
 
     config: ModelConfig
@@ -367,6 +369,8 @@ class Gait:
     wall_s: float = 0.0
     n_rhs: int = 0
     method: str = "rk"
+    rtol: float = 1e-11
+    atol: float = 1e-12
 
     # -- outputs -------------------------------------------------------------------------------
     def _require(self, steps: int = 2) -> None:
@@ -946,7 +950,7 @@ def simulate(config: ModelConfig, params: Params, apex: ApexState, steps: int = 
         status, ok, msg = f"fell: {exc}", False, f"the gait fell: {exc}"
     n_rhs = sim.n_rhs + sum(i.n_rhs for i in sim._integs)
     return Gait(config, params, status, ok, msg, sim.events, sim.apexes, sim.phases, steps,
-                time.perf_counter() - t0, n_rhs, method)
+                time.perf_counter() - t0, n_rhs, method, rtol, atol)
 
 
 def simulate_case(case: Mapping[str, Any], steps: int = 2) -> dict[str, Any]:

@@ -173,6 +173,9 @@ class GaitResult:
     objective: float | None = None
     notes: list[str] = field(default_factory=list)
     ipopt_wall_s: float = 0.0
+    #: the verification's tolerances (SolveOptions.event_tol / periodic_tol) where it ran
+    event_tol: float | None = None
+    periodic_tol: float | None = None
     #: where the initial guess came from: "warm" (a result), "given" (the caller's gait), or
     #: the source of :func:`slipfit.ocp.simguess.find_walking_start` ("apex", "atlas", "scan")
     guess: str = ""
@@ -180,6 +183,20 @@ class GaitResult:
     @property
     def solved(self) -> bool:
         return self.status == Status.SOLVED
+
+    def verification(self) -> dict[str, Any]:
+        """The re-simulation check: its errors against the tolerances it was held to
+        (``event_tol`` on event times and positions, ``periodic_tol`` on the state after one
+        stride), and what it cost: the integrator (method, rtol, atol), the steps simulated,
+        its wall time (s) and right-hand-side evaluations."""
+        out: dict[str, Any] = {"event_error": self.event_error,
+                               "periodicity_residual": self.periodicity_residual,
+                               "event_tol": self.event_tol, "periodic_tol": self.periodic_tol}
+        g = self.gait
+        if g is not None:
+            out.update(method=g.method, rtol=g.rtol, atol=g.atol, steps=g.steps, wall_s=g.wall_s,
+                       n_rhs=g.n_rhs)
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         sim = self.gait.to_dict(self.case.scale) if self.gait is not None and self.gait.ok else None
@@ -197,8 +214,7 @@ class GaitResult:
                        "mesh": list(self.mesh)},
             "model": self.case.config.to_dict(),
             "free": list(self.case.free),
-            "verification": {"event_error": self.event_error,
-                             "periodicity_residual": self.periodicity_residual},
+            "verification": self.verification(),
             "nlp": self.nlp_values,
             "notes": list(self.notes),
             "case": self.case.raw,
@@ -407,7 +423,8 @@ class GaitProblem:
             common = dict(case=c, params=sparams, iterations=iterations, mesh=list(mesh), nlp=nlp, x=x,
                           lam_x=np.array(sol["lam_x"]).ravel(), lam_g=np.array(sol["lam_g"]).ravel(),
                           objective=float(sol["f"]), nlp_values={k: values[k] for k in ("outputs", "events")},
-                          notes=notes, ipopt_wall_s=ipopt_wall, guess=source)
+                          notes=notes, ipopt_wall_s=ipopt_wall, guess=source,
+                          event_tol=opts.event_tol, periodic_tol=opts.periodic_tol)
             if status_ipopt not in SOLVED_IPOPT:
                 viol = nlp.violations(g)
                 where = "; ".join(f"{n} (by {v:.2e})" for n, v in viol[:4]) or "no constraint group violated"

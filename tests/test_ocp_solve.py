@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from slipfit.models.case import ApexState
+from slipfit.models.params import Params
 from slipfit.models.simulate import event_mismatch, simulate
 from slipfit.ocp import cases
 from slipfit.ocp.continuation import family
@@ -83,6 +84,24 @@ def test_other_laws_solved_and_verified(factory):
     res = GaitProblem(factory()).solve()
     assert res.solved, res.message
     _assert_nlp_matches_simulation(res)
+
+
+@pytest.mark.parametrize("factory", [cases.geyer_2006_case, cases.omega2_case, cases.asymmetric_fixed_case])
+def test_result_states_its_verification_and_its_cost(factory):
+    """RESULT.verification: the errors the check found, the tolerances it held them to and what
+    it cost (integrator, steps, wall time, right-hand sides); the errors agree with an
+    independent re-simulation by the reference DOP853 integrator at the stated tolerances."""
+    out = solve(factory())
+    assert out["status"] == "solved", out["message"]
+    v = out["verification"]
+    assert v["event_error"] <= v["event_tol"] and v["periodicity_residual"] <= v["periodic_tol"]
+    assert v["method"] == "rk" and v["steps"] == 2 and v["wall_s"] > 0 and v["n_rhs"] > 0
+    case = GaitProblem(factory()).case
+    apex = ApexState.from_dict(out["apex"], case.config.legs)
+    params = Params.from_dict(out["params"], case.config.legs, symmetric=case.config.symmetric)
+    g = simulate(case.config, params, apex, v["steps"], method="dop853", rtol=v["rtol"], atol=v["atol"])
+    assert g.ok and g.periodicity_residual() <= v["periodic_tol"]
+    assert abs(g.periodicity_residual() - v["periodicity_residual"]) < 1e-7
 
 
 def test_vbla_touchdown_angle_follows_the_law():

@@ -192,8 +192,9 @@ def gauss_newton(d: Mapping[str, Any], objective, subject, dof: Mapping[str, Any
         elif est is None and names:
             return {"method": "gauss-newton sandwich", "level": opts.level, "available": False,
                     "reason": ("no noise level: the subject gives no spread for "
-                               + ", ".join(f"{n}{'.' + l if l else ''}" for (n, l, _), g
-                                           in zip(names, given) if g is None)
+                               # a stance time is a target and a stance term: named once
+                               + ", ".join(dict.fromkeys(f"{n}{'.' + l if l else ''}" for (n, l, _), g
+                                                         in zip(names, given) if g is None))
                                + " and the residuals cannot estimate it (independent data "
                                  f"{n_data} + stance terms {len(objective.stance_legs)} <= "
                                  f"{n_eff} effective unknowns); give uncertainty.noise_pct")}
