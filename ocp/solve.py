@@ -62,6 +62,21 @@ class SolveOptions:
         Weight of the keep-free-parameters-close-to-their-given-values term (relative squared
         change).  It selects one gait when the free quantities are under-determined; a fit with
         its own objective sets it small so the fitted values are not biased.
+    touchdown_guard : bool
+        Hold the swing foot above the ground, y >= cos(theta_td), at every interior node from the
+        apex to its touchdown: SPEC sec. 3's touchdown is the FIRST descent of y to
+        cos(theta_td), and without this guard a bouncing single support can dip below the
+        touchdown height and rise again, which the NLP accepts and the re-simulation refutes
+        (an earlier touchdown; e.g. predictions that slow a fitted fast walk down stalled at
+        1.16 instead of 0.92 m/s).  The twin of "springs never pull" for lift-off.
+    apex_ties : bool
+        Accept an NLP apex inside a stride that ties in height with the re-simulation's (two
+        maxima of y in one single support within ``event_tol``; SPEC sec. 3's apex is the
+        highest, a tie has two): the orbit and its other events are still checked.
+        Both are off by default for now: they move the path of a fit (measured: the independent
+        walker's asymmetric omega2 recovery, 1e-8 without, 0.3 % and 1.5 % off with the guard /
+        the tie rule), so the fits keep theirs until the stroke cohort's results are
+        re-validated with them; predictions (:mod:`slipfit.fits.fitting.predict`) use both.
     ipopt : dict
         Extra IPOPT options (given ones replace the default: MUMPS' permuting scaling off, a
         weighted matching recomputed at every factorisation that on these KKT systems cost time
@@ -79,6 +94,8 @@ class SolveOptions:
     regularisation: float = 1.0
     periodic_tol: float = 1e-6
     event_tol: float = 1e-5
+    touchdown_guard: bool = False
+    apex_ties: bool = False
     ipopt: tuple = (("mumps_permuting_scaling", 0),)
 
     def __post_init__(self) -> None:
@@ -130,7 +147,8 @@ def build_nlp(case: Case, free: list[tuple[str, str]], gait_free: bool, mesh: li
     first = case.apex.leg if case.apex is not None else case.config.legs[0]
     kw = dict(gait_quantity=case.gait_quantity, gait_free=bool(gait_free),
               n_intervals=[int(n) for n in mesh], degree=int(opts.degree), scheme=opts.scheme,
-              first_leg=first, regularisation=float(opts.regularisation))
+              first_leg=first, regularisation=float(opts.regularisation),
+              touchdown_guard=bool(opts.touchdown_guard))
     key = (case.config, tuple(free), hook_key if hook is not None else None, tuple(PARAM_SPECS),
            *((k, tuple(v) if isinstance(v, list) else v) for k, v in kw.items()))
     nlp = _NLP_CACHE.get(key)
@@ -224,8 +242,37 @@ class GaitResult:
         return out
 
 
-def _event_error(nlp_events: list[dict], gait: Gait) -> float:
-    return event_mismatch(nlp_events, [e for e in gait.events if e["t"] > 1e-12])
+def _apex_tie(ev: dict, sim_apex: dict, gait: Gait, tol: float) -> bool:
+    """Whether the NLP's apex ``ev`` (an interior APEX event) and the re-simulation's apex of
+    that step, at another time, are two maxima of y of the same height on the re-simulated
+    trajectory: at the NLP's apex time vy = 0 and y equals the simulated apex height, both
+    within ``tol`` (the verification's event tolerance; the NLP holds "the apex is the
+    highest" at its nodes, a maximum between them may exceed it by the discretisation error).
+    SPEC sec. 3's apex is the highest maximum; for a tie either is, and the NLP's is then a
+    Poincare section of the same orbit (which SPEC sec. 3 allows inside an NLP); the RESULT's
+    events come from the re-simulation."""
+    t = float(ev["t"])
+    for ph in gait.phases:
+        t0, t1 = ph.span
+        if t0 <= t <= t1 and ph.kind == "SS":
+            xd = np.asarray(ph.at(t)["xd"], float).ravel()
+            return abs(xd[3]) <= tol and abs(xd[1] - float(sim_apex["y"])) <= tol
+    return False
+
+
+def _event_error(nlp_events: list[dict], gait: Gait, tol: float, ties: bool = False) -> float:
+    """:func:`slipfit.models.simulate.event_mismatch` of the NLP's events against the
+    re-simulation's; with ``ties``, an interior apex of the NLP that ties with the simulated one
+    (:func:`_apex_tie` within ``tol``) is left out of the comparison."""
+    sim = [e for e in gait.events if e["t"] > 1e-12]
+    sim_apex = [e for e in sim if e["kind"] == "APEX"]
+    nlp_apex = [e for e in nlp_events if e["kind"] == "APEX"]
+    keep = list(nlp_events)
+    for k, ev in (enumerate(nlp_apex[:-1]) if ties else ()):   # the last apex closes the stride
+        if k < len(sim_apex) and sim_apex[k]["leg"] == ev["leg"] \
+                and abs(sim_apex[k]["t"] - ev["t"]) > tol and _apex_tie(ev, sim_apex[k], gait, tol):
+            keep.remove(ev)
+    return event_mismatch(keep, sim)
 
 
 class GaitProblem:
@@ -435,7 +482,8 @@ class GaitProblem:
             apex = ApexState(ap["leg"], ap["dx"], ap["y"], ap["vx"], ap["cop_progress"],
                              ap["cop_speed"], ap["theta_td"])
             gait = simulate(c.config, sparams, apex, 2)
-            ev_err = _event_error(values["events"], gait) if gait.ok else math.inf
+            ev_err = (_event_error(values["events"], gait, opts.event_tol, opts.apex_ties)
+                      if gait.ok else math.inf)
             per = gait.periodicity_residual() if gait.ok else None
             if gait.ok and ev_err <= opts.event_tol and per is not None and per <= opts.periodic_tol:
                 return GaitResult(Status.SOLVED, f"solved and verified (IPOPT {status_ipopt}, {iterations} "

@@ -174,6 +174,9 @@ class GaitNLP:
         ``hook(symbols) -> SX`` added to the objective (the fitting layer's mismatch terms).
     first_leg : str, optional
         Stance leg at the first apex (default ``config.legs[0]``).
+    touchdown_guard : bool
+        Hold the swing foot above the ground (y >= cos theta_td) at every interior node from the
+        apex to its touchdown (see :class:`slipfit.ocp.solve.SolveOptions`).
     regularisation : float
         Weight of the closest-to-given term of free parameters.
     """
@@ -182,8 +185,9 @@ class GaitNLP:
                  gait_quantity: str = "apex_speed", gait_free: bool = False,
                  n_intervals: int | list[int] = 12, degree: int = 3, scheme: str = "legendre",
                  objective_hook: ObjectiveHook | None = None, first_leg: str | None = None,
-                 regularisation: float = 1.0) -> None:
+                 regularisation: float = 1.0, touchdown_guard: bool = False) -> None:
         self.config = config
+        self.touchdown_guard = bool(touchdown_guard)
         self.law = config.cop_law
         self.td_law = config.touchdown_law
         self.free = list(free)
@@ -402,6 +406,23 @@ class GaitNLP:
             y_ref = xd_start[1] if ph.end_event == "TD" else Xn[-1][1]
             B.constrain(f"apex is the highest point, {label}",
                         ca.vertcat(*[y_ref - nd_x[k][1] for k in range(1, len(nd_x) - 1)]), 0.0, ca.inf)
+        if self.touchdown_guard and ph.kind == "SS" and ph.end_event == "TD" and len(nd_x) > 2:
+            # touchdown is the FIRST descent of y to cos(theta_td) (SPEC sec. 3; the simulator's
+            # event): the swing foot stays above the ground from the apex to its touchdown, the
+            # twin of "springs never pull" for lift-off.  Without it a bouncing single support
+            # can dip below the touchdown height and rise again, a gait the NLP accepts and the
+            # re-simulation refutes (an earlier touchdown).  Under a state-dependent law the
+            # angle is the one the foot would land with at that instant.
+            s_ev = ph.event_stance
+            td, leg = self.td_law, plan.stances[s_ev].leg
+            guard = []
+            for k in range(1, len(nd_x) - 1):
+                x = nd_x[k]
+                th = (td.angle(x[2], x[3], hz.leg_par[leg], self.config.vbla_normalised)
+                      if td.state_dependent else hz.theta_td[s_ev])
+                guard.append(x[1] - ca.cos(th))
+            B.constrain(f"swing foot above the ground until its touchdown, {label}",
+                        ca.vertcat(*guard), 0.0, ca.inf)
         for pc in law.path_constraints:
             if pc.interior:
                 law_path(pc)
@@ -564,7 +585,7 @@ class GaitNLP:
                 free: list[tuple[str, str]] = (), *, gait_quantity: str = "apex_speed",
                 gait_free: bool = False, n_intervals: int | list[int] = 12, degree: int = 3,
                 scheme: str = "legendre", first_leg: str | None = None,
-                regularisation: float = 1.0) -> "GaitNLP":
+                regularisation: float = 1.0, touchdown_guard: bool = False) -> "GaitNLP":
         """The NLP :meth:`export` described, for the same structure (the arguments of the
         constructor, without an objective hook).  It solves, evaluates and reports violations
         as a built one; it has no :attr:`symbols` (an objective or sensitivity needing them
@@ -572,6 +593,7 @@ class GaitNLP:
         self = cls.__new__(cls)
         self.config, self.law, self.td_law = config, config.cop_law, config.touchdown_law
         self.free = list(free)
+        self.touchdown_guard = bool(touchdown_guard)
         self.gait_quantity, self.gait_free = gait_quantity, gait_free
         self.plan = phase_plan(config.legs, config.symmetric, first_leg)
         nph = len(self.plan.phases)

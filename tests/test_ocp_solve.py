@@ -258,3 +258,64 @@ def test_no_refinement_allowed_returns_the_coarse_verdict():
     fine = GaitProblem(case)
     sol = fine.solve()
     assert sol.solved and fine.converged(sol)
+
+
+@pytest.mark.parametrize("factory", [cases.geyer_2006_case, cases.omega2_case, cases.vbla_case,
+                                     cases.asymmetric_fixed_case])
+def test_touchdown_guard_keeps_physical_gaits(factory):
+    """The swing-foot guard (y >= cos theta_td from the apex to touchdown) only removes gaits the
+    simulator refutes: on physical gaits it is inactive, the guarded NLP finds the same gait, and
+    the independent DOP853 re-simulation's trajectory keeps the foot above the ground."""
+    plain = GaitProblem(factory()).solve()
+    prob = GaitProblem(factory(), options={"touchdown_guard": True})
+    guarded = prob.solve()
+    assert plain.solved and guarded.solved, guarded.message
+    assert any("swing foot above the ground" in g[0] for g in guarded.nlp.layout.groups)
+    assert not any("swing foot above the ground" in g[0] for g in plain.nlp.layout.groups)
+    assert abs(guarded.apex.y - plain.apex.y) < 1e-7 and abs(guarded.apex.vx - plain.apex.vx) < 1e-7
+    g = simulate(guarded.case.config, guarded.params, guarded.apex, 2, method="dop853")
+    assert g.ok
+    td = [e for e in g.events if e["kind"] == "TD"]
+    for ph in g.phases:
+        t0, t1 = ph.span
+        nxt = [e for e in td if abs(e["t"] - t1) < 1e-9]
+        if ph.kind != "SS" or not nxt:
+            continue
+        apex = [e["t"] for e in g.events if e["kind"] == "APEX" and t0 <= e["t"] < t1]
+        if not apex:
+            continue
+        ts = np.linspace(apex[-1], t1, 400)[1:-1]   # from the apex: before it y may rise from below
+        y = np.asarray(ph.at_many(ts)["xd"])[1]
+        assert np.all(y > math.cos(nxt[0]["theta"]) - 1e-9)
+
+
+class _Phase:
+    """A single-support phase of a stub gait: y has two maxima of equal height."""
+
+    kind, span = "SS", (0.0, 2.0)
+
+    def at(self, t):
+        y = 0.97 - 0.001 * math.sin(math.pi * t) ** 2       # maxima at t = 0, 1, 2 (equal)
+        vy = -0.001 * math.pi * math.sin(2 * math.pi * t)
+        return {"xd": np.array([t, y, 0.3, vy])}
+
+
+class _Gait:
+    phases = [_Phase()]
+    events = [{"leg": "R", "kind": "APEX", "t": 0.0, "p": 0.0, "y": 0.97},
+              {"leg": "L", "kind": "APEX", "t": 2.0, "p": 0.5, "y": 0.97},
+              {"leg": "R", "kind": "APEX", "t": 2.0, "p": 0.5, "y": 0.97}]
+
+
+def test_apex_tie_rule():
+    """With ``apex_ties`` an interior NLP apex at another maximum of the same height is a tie
+    (left out of the event comparison); one where y is lower or still moving is not."""
+    from slipfit.ocp.solve import _event_error
+
+    gait = _Gait()
+    final = {"leg": "R", "kind": "APEX", "t": 2.0, "p": 0.5}
+    tie = [{"leg": "L", "kind": "APEX", "t": 1.0, "p": 0.5}, final]
+    assert _event_error(tie, gait, 1e-5, ties=False) == pytest.approx(1.0)
+    assert _event_error(tie, gait, 1e-5, ties=True) == 0.0
+    slope = [{"leg": "L", "kind": "APEX", "t": 0.7, "p": 0.5}, final]   # vy != 0, y lower
+    assert _event_error(slope, gait, 1e-5, ties=True) == pytest.approx(1.3)

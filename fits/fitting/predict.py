@@ -74,6 +74,12 @@ PREDICT_REGULARISATION = 1e-6
 #: angles wherever the iterations stopped (2014004_C4_02 at 1.6565 vs 1.65646 m/s: angles
 #: 0.284/0.287 vs 0.279/0.292 rad, step lengths 0.612/0.637 vs 0.600/0.651 m).
 PREDICT_IPOPT: dict[str, Any] = {"tol": 1e-10}
+#: Solve options of every prediction (:class:`slipfit.ocp.solve.SolveOptions`): the swing foot
+#: held above the ground until its touchdown, and apex ties accepted.  A speed continuation
+#: crosses gaits whose single support bounces: without them, predicting 2014007_C4_04 (0.92 m/s)
+#: from the fit of its fast trial stalled at 1.16 m/s on NLP gaits the re-simulation refuted (an
+#: earlier touchdown; then two equal maxima of y); with them it reaches 0.93 m/s.
+PREDICT_CHECKS: dict[str, Any] = {"touchdown_guard": True, "apex_ties": True}
 #: Key of the walking-speed equality (NLP parameter, m-free non-dimensional speed).
 SPEED_KEY = "predict:speed"
 
@@ -188,6 +194,7 @@ def fit_input(fit: Any) -> FitInput:
     so = dict(cfg.get("solve_options") or FIT_SOLVE_DEFAULTS)
     so["regularisation"] = PREDICT_REGULARISATION
     so["ipopt"] = {**dict(so.get("ipopt") or {}), **PREDICT_IPOPT}
+    so.update(PREDICT_CHECKS)
     unc = fit.get("uncertainty") if isinstance(fit.get("uncertainty"), Mapping) else None
     free = [f for f in (fit.get("free") or cfg.get("free") or []) if isinstance(f, str)]
     return FitInput(config, params, apex, scale, str(fit.get("subject_id") or fit.get("id") or "fit"),
