@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import casadi as ca
+import numpy as np
 
 from . import laws
 from .laws import COP_LAWS, CopLaw, Stance, leg_geometry
@@ -164,3 +165,16 @@ def _apex_energy_function() -> ca.Function:
 def apex_energy(dx: float, y: float, vx: float, k: float, k_nl: float) -> float:
     """Energy E (eq. 3.1) at an apex (vy = 0) with one stance leg, x - p = ``dx``."""
     return float(_apex_energy_function()(dx, y, vx, k, k_nl))
+
+
+@lru_cache(maxsize=None)
+def _apex_energy_gradient_function() -> ca.Function:
+    f = _apex_energy_function()
+    a = ca.SX.sym("a", 5)
+    return ca.Function("apex_energy_grad", [a], [ca.gradient(f(*ca.vertsplit(a)), a)])
+
+
+def apex_energy_gradient(dx: float, y: float, vx: float, k: float, k_nl: float) -> np.ndarray:
+    """Gradient of :func:`apex_energy` with respect to (dx, y, vx) (same units as E per l0 and
+    per sqrt(g l0))."""
+    return np.asarray(_apex_energy_gradient_function()([dx, y, vx, k, k_nl])).ravel()[:3]

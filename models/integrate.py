@@ -32,11 +32,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Callable
 
 import casadi as ca
 import numpy as np
 
-from .dynamics import phase_model
+from .dynamics import PhaseModel, phase_model
 from .laws import COP_LAWS, TOUCHDOWN_LAWS
 
 CHUNK = 32
@@ -186,11 +187,31 @@ def _cse(exprs: list) -> list:
         return exprs
 
 
-@lru_cache(maxsize=None)
-def rk_functions(cop_law: str, n_stance: int, td_law: str | None, normalised: bool = True,
-                 newton_it: int = NEWTON_IT, chunk: int = CHUNK) -> RKFunctions:
-    """Build (once, cached) the :class:`RKFunctions` of a phase (``td_law`` None: no
-    touchdown event, e.g. double support)."""
+@dataclass(frozen=True)
+class _StepSymbols:
+    """The symbolic Runge-Kutta step and event functions of one phase (see :func:`_step_symbols`)."""
+
+    nd: int
+    na: int
+    nc: int
+    xs: ca.SX
+    zs: ca.SX
+    cs: ca.SX
+    qs: ca.SX
+    ne: int
+    ev_fun: ca.Function
+    #: ``(x, z, c, h) -> (x_new, z_new, err, res, jd_min)`` as SX expressions
+    rk_step: Callable[..., tuple]
+    hs: ca.SX
+    rtol: ca.SX
+    atol: ca.SX
+    pm: PhaseModel
+
+
+def _step_symbols(cop_law: str, n_stance: int, td_law: str | None, normalised: bool,
+                  newton_it: int) -> _StepSymbols:
+    """Symbols, event functions and the DOP853 step of a phase (``td_law`` None: no touchdown
+    event), shared by :func:`rk_functions` and :func:`rk_sensitivity`."""
     if td_law is not None and td_law not in TOUCHDOWN_LAWS:
         raise ValueError(f"unknown touchdown law {td_law!r}")
     pm = phase_model(cop_law, n_stance)
@@ -251,6 +272,18 @@ def rk_functions(cop_law: str, n_stance: int, td_law: str | None, normalised: bo
         err = ca.if_else(den > 0, ca.fabs(h) * n5 / ca.sqrt(den * nd + 1e-300), 0)
         return x_new, z_new, err, res, jdm
 
+    return _StepSymbols(nd, na, nc, xs, zs, cs, qs, ne, ev_fun, rk_step, hs, rtol, atol, pm)
+
+
+@lru_cache(maxsize=None)
+def rk_functions(cop_law: str, n_stance: int, td_law: str | None, normalised: bool = True,
+                 newton_it: int = NEWTON_IT, chunk: int = CHUNK) -> RKFunctions:
+    """Build (once, cached) the :class:`RKFunctions` of a phase (``td_law`` None: no
+    touchdown event, e.g. double support)."""
+    sy = _step_symbols(cop_law, n_stance, td_law, normalised, newton_it)
+    nd, na, nc, ne, pm = sy.nd, sy.na, sy.nc, sy.ne, sy.pm
+    xs, zs, cs, qs, ev_fun = sy.xs, sy.zs, sy.cs, sy.qs, sy.ev_fun
+    rk_step, hs, rtol, atol = sy.rk_step, sy.hs, sy.rtol, sy.atol
     par = ca.vertcat(cs, qs, hs, rtol, atol)
     x_new, z_new, err, res, jdm = rk_step(xs, zs, cs, hs)
     e_new, _ = ev_fun(x_new, z_new, cs, qs)
@@ -272,6 +305,94 @@ def rk_functions(cop_law: str, n_stance: int, td_law: str | None, normalised: bo
     dense = ca.Function("rk_dense", [xs, zs, par, ss],
                         _cse([ca.vertcat(xd_s, zd_s, e_s, ed_s, *aux, res_s, jd_s)]))
     return RKFunctions(cop_law, n_stance, nd, na, ne, nc, chunk_f, dense)
+
+
+@dataclass(frozen=True)
+class RKSensitivity:
+    """Derivatives of one Runge-Kutta step of a phase (the step of :func:`rk_functions`, same
+    tableau and algebraic correction), for the variational return map
+    (:func:`slipfit.models.stability.return_map_jacobian_variational`).
+
+    ``step : (x, z, par, s) -> column`` (``par`` as :class:`RKFunctions`; its h, rtol and atol
+    do not enter): the end state x(s) after one step of size s, the Jacobians F_x (nd x nd),
+    F_c (nd x nc) and F_s (nd) of x(s) with respect to the start state, the stance constants
+    and the step size, then the event functions at x(s) and their Jacobians with respect to the
+    end state (ne x nd) and the constants (ne x nc); matrices column-major (:attr:`layout`).
+
+    ``tangent : (V, x, z, par, s, dC) -> F_x V + F_c dC`` (V: nd x m, dC: nc x m), the same
+    derivative as forward directional derivatives (m directions, cheaper than the Jacobians);
+    :meth:`propagate` chains it over a phase's steps in one call.
+    """
+
+    nd: int
+    nc: int
+    ne: int
+    m: int
+    step: ca.Function
+    tangent: ca.Function
+    acc_map: dict = field(default_factory=dict, compare=False, hash=False)
+
+    @property
+    def layout(self) -> dict[str, tuple[slice, tuple[int, int]]]:
+        """Row slice and matrix shape of each block of the ``step`` column."""
+        nd, nc, ne = self.nd, self.nc, self.ne
+        out, k = {}, 0
+        for name, shape in (("x", (nd, 1)), ("Fx", (nd, nd)), ("Fc", (nd, nc)), ("Fs", (nd, 1)),
+                            ("ev", (ne, 1)), ("ev_x", (ne, nd)), ("ev_c", (ne, nc))):
+            n = shape[0] * shape[1]
+            out[name] = (slice(k, k + n), shape)
+            k += n
+        return out
+
+    def at(self, x: np.ndarray, z: np.ndarray, par: np.ndarray, s: float) -> dict[str, np.ndarray]:
+        """``step`` at one start (x, z) and size s: ``{block: matrix}``."""
+        col = np.asarray(self.step.call([x, z, par, float(s)])[0]).ravel()
+        return {name: col[sl].reshape(shape[1], shape[0]).T
+                for name, (sl, shape) in self.layout.items()}
+
+    def propagate(self, V: np.ndarray, X: np.ndarray, Z: np.ndarray, par: np.ndarray,
+                  S: np.ndarray, dC: np.ndarray) -> np.ndarray:
+        """V after the steps from the columns of X (and Z) of sizes S: ``tangent`` chained in
+        one CasADi call (padded with steps of size 0, which leave V unchanged)."""
+        n = S.size
+        if n == 0:
+            return V
+        N = max(16, int(math.ceil(n / 16.0)) * 16)
+        pad = N - n
+        if pad:
+            X = np.hstack([X, np.repeat(X[:, -1:], pad, axis=1)])
+            Z = np.hstack([Z, np.repeat(Z[:, -1:], pad, axis=1)]) if Z.shape[0] else np.zeros((0, N))
+            S = np.concatenate([S, np.zeros(pad)])
+        f = self.acc_map.get(N)
+        if f is None:
+            f = self.acc_map[N] = self.tangent.mapaccum("rk_tangent_acc", N)
+        out = f.call([V, X, Z, np.tile(par.reshape(-1, 1), (1, N)), S.reshape(1, -1),
+                      np.tile(dC, (1, N))])[0]
+        return np.asarray(out)[:, -self.m:]
+
+
+@lru_cache(maxsize=None)
+def rk_sensitivity(cop_law: str, n_stance: int, td_law: str | None, normalised: bool = True,
+                   m: int = 2) -> RKSensitivity:
+    """Build (once, cached) the :class:`RKSensitivity` of a phase (keys of :func:`rk_functions`
+    with its default Newton iterations; ``m`` tangent directions)."""
+    sy = _step_symbols(cop_law, n_stance, td_law, normalised, NEWTON_IT)
+    xs, zs, cs, qs = sy.xs, sy.zs, sy.cs, sy.qs
+    ss = ca.SX.sym("s")
+    par = ca.vertcat(cs, qs, sy.hs, sy.rtol, sy.atol)
+    x_new, z_new, _, _, _ = sy.rk_step(xs, zs, cs, ss)
+    xe = ca.SX.sym("xe", sy.nd)
+    ev_e, _ = sy.ev_fun(xe, z_new, cs, qs)
+    ev_x = ca.substitute(ca.jacobian(ev_e, xe), xe, x_new)
+    ev_c = ca.substitute(ca.jacobian(ev_e, cs), xe, x_new)  # at fixed end state
+    ev = ca.substitute(ev_e, xe, x_new)
+    cols = [x_new, ca.vec(ca.jacobian(x_new, xs)), ca.vec(ca.jacobian(x_new, cs)),
+            ca.jacobian(x_new, ss), ev, ca.vec(ev_x), ca.vec(ev_c)]
+    step = ca.Function("rk_sens", [xs, zs, par, ss], _cse([ca.vertcat(*cols)]))
+    V, dC = ca.SX.sym("V", sy.nd, m), ca.SX.sym("dC", sy.nc, m)
+    V_new = ca.jtimes(x_new, ca.vertcat(xs, cs), ca.vertcat(V, dC))
+    tangent = ca.Function("rk_tangent", [V, xs, zs, par, ss, dC], _cse([V_new]))
+    return RKSensitivity(sy.nd, sy.nc, sy.ne, m, step, tangent)
 
 
 # ---------------------------------------------------------------------------------------------

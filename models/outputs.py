@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Any, Callable, Protocol
+from typing import Any, Callable, Protocol, Sequence
 
 import casadi as ca
 import numpy as np
@@ -400,11 +400,23 @@ def stride_events(gait) -> StrideEvents:
     return StrideEvents(i, j, T, td_j["t"], lo_i["t"], td_i["t"], lo_j["t"],
                         ap[0]["p"] - a0.cop_progress, td_j["p"], lo_i["p"], td_i["p"], lo_j["p"],
                         -td_j["theta"], -td_i["theta"], lo_i["theta"], lo_j["theta"], a0.vx,
-                        float(gait.phases[0].energy[0]))
+                        _start_energy(gait.phases[0]))
 
 
-def stride_outputs(gait) -> dict[str, Any]:
+def _start_energy(phase) -> float:
+    """Energy at the start of ``phase`` (its first recorded sample), without recording the
+    phase's samples when they are computed lazily (one dense evaluation instead)."""
+    if not phase.recorded:
+        return float(phase.at(phase.span[0])["energy"][0])
+    return float(phase.energy[0])
+
+
+def stride_outputs(gait, names: Sequence[str] | None = None) -> dict[str, Any]:
     """SPEC section 6 outputs of the first stride of a simulated gait (non-dimensional).
+
+    ``names``: only these outputs (None: all of :func:`model_outputs`); an output computed from
+    the trajectory (e.g. ``peak_fy``) records the phases' samples, the event formulas (e.g.
+    ``speed``) do not.  KeyError for a name that is not a non-dimensional output.
 
     Stances and steps that straddle t = 0 are wrapped with the stride (exact for a periodic
     gait): stance_time[i] = t_LO,i + T - t_TD,i, step_time[j] = t_TD,j + T - t_TD,i,
@@ -414,14 +426,23 @@ def stride_outputs(gait) -> dict[str, Any]:
     ev = stride_events(gait)
     legs = gait.config.legs
     out = {}
-    for spec in model_outputs():
+    specs = model_outputs() if names is None else [_model_output(n) for n in names]
+    for spec in specs:
         v = spec.numeric(gait, ev)
         out[spec.name] = {leg: float(v[leg]) for leg in legs} if spec.per_leg else float(v)
     return out
 
 
+def _model_output(name: str) -> OutputSpec:
+    spec = OUTPUTS.get(name)
+    if spec is None or spec.si_only:
+        raise KeyError(f"{name!r} is not a non-dimensional output {sorted(OUTPUT_KINDS)}")
+    return spec
+
+
 def outputs_to_si(outputs: dict[str, Any], scale: Scale) -> dict[str, Any]:
-    """Convert :func:`stride_outputs` to SI with :class:`Scale` (+ ``cadence`` in steps/min).
+    """Convert :func:`stride_outputs` to SI with :class:`Scale` (+ ``cadence`` in steps/min
+    when ``step_time`` is among ``outputs``).
 
     Percentages and angles are unchanged.
     """
@@ -429,8 +450,9 @@ def outputs_to_si(outputs: dict[str, Any], scale: Scale) -> dict[str, Any]:
     for name, value in outputs.items():
         spec = OUTPUTS.get(name)
         si[name] = scale.to_si(value, spec.unit_kind if spec is not None else "dimensionless")
-    st = si["step_time"]
-    si["cadence"] = {leg: 60.0 / v for leg, v in st.items()}
+    st = si.get("step_time")
+    if st is not None:  # absent when only some outputs were computed (stride_outputs' names)
+        si["cadence"] = {leg: 60.0 / v for leg, v in st.items()}
     return si
 
 

@@ -28,7 +28,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -385,8 +385,9 @@ class Gait:
         """The APEX events, start apex first."""
         return [e for e in self.events if e["kind"] == "APEX"]
 
-    def outputs(self) -> dict[str, Any]:
-        """SPEC section 6 outputs over the first stride (non-dimensional; see :mod:`.outputs`).
+    def outputs(self, names: Sequence[str] | None = None) -> dict[str, Any]:
+        """SPEC section 6 outputs over the first stride (non-dimensional; see :mod:`.outputs`);
+        ``names``: only these (None: all).
 
         Raises
         ------
@@ -396,7 +397,7 @@ class Gait:
         from .outputs import stride_outputs
 
         self._require()
-        return stride_outputs(self)
+        return stride_outputs(self, names)
 
     def outputs_si(self, scale: Scale) -> dict[str, Any]:
         """:meth:`outputs` in SI units (+ cadence in steps/min; percentages stay in %)."""

@@ -10,8 +10,8 @@ package's process pool (:func:`slipfit.ocp.pool.process_map`; ``workers=1``: in 
 Re-seeding: a row's march can lose the branch (its seed is outside the region of periodic gaits,
 or a warm start fails across a fold).  After all rows are done, every unsolved point whose
 neighbouring row (j - 1 or j + 1) is solved at an x within one grid step is retried, warm-started
-from that neighbour's periodic gait (re-simulated from its apex and interpolated onto this
-row's NLP), and the row marches on from every point solved so; this repeats until a round
+from that neighbour's NLP solution (shipped with its row's results; the same NLP, on the
+neighbour's mesh), and the row marches on from every point solved so; this repeats until a round
 solves nothing new (at most :data:`RESEED_ROUNDS`).  Every point reported solved is verified by
 re-simulation (:class:`~slipfit.ocp.solve.GaitProblem`).
 """
@@ -23,8 +23,7 @@ from typing import Any, Iterator, Mapping, Sequence
 
 import numpy as np
 
-from slipfit.models.case import ApexState, parse_case
-from slipfit.models.simulate import simulate
+from slipfit.models.case import parse_case
 from slipfit.models.units import Scale
 
 from .pool import ProcessPool
@@ -44,6 +43,9 @@ REACH = 2.0
 #: 12 made the map 1.6x faster (17.3 -> 10.6 s) and left 2 of 128 periodic points unsolved
 #: from their neighbours (31 and 36 iterations).
 WARM_IPOPT = {"max_iter": 12}
+#: Key of a solved row's NLP solution in :func:`solve_row`'s rows (a warm start shipped to the
+#: neighbouring rows; taken out of the map's table by :func:`row_map`).
+NLP_X = "_nlp_x"
 #: Cold seeds tried per row (at the x nearest the case's, then at 1/4 and 3/4 of the row).
 SEEDS_PER_ROW = 3
 
@@ -69,12 +71,12 @@ class RowTask:
         :class:`~slipfit.ocp.solve.SolveOptions` fields.
     todo : tuple of int or None
         The x indices to solve (None: the whole row, from a cold seed).
-    seeds : tuple of (i, j_neighbour, apex dict, gait value, mesh)
-        Solved points of neighbouring rows to warm-start from (re-seeding rounds), with the
-        intervals per phase of their NLP (reused: no new NLP to build).
-    centre : (x, y, apex dict, mesh) or None
-        The case's own periodic gait: each row's seed is warm-started from it first (a cold
-        solve only when that fails).
+    seeds : tuple of (i, j_neighbour, x, mesh)
+        Solved points of neighbouring rows to warm-start from (re-seeding rounds): their NLP
+        solution ``x`` on ``mesh`` (intervals per phase: the same NLP, no new one to build).
+    centre : (x, y, NLP solution, mesh) or None
+        The case's own periodic gait at its (x, y) values: each row's seed is warm-started from
+        its NLP solution first (a cold solve only when that fails).
     stability : bool
         Add the return-map eigenvalue columns.
     probe : int
@@ -112,20 +114,17 @@ def solve_row(task: RowTask) -> list[dict[str, Any]]:
     grid = {(i, 0): point_params(c, {task.xn: xv[i], task.yn: y}) for i in range(xv.size)}
     solved: dict[tuple[float, float], Any] = {}
     results: dict[tuple[int, int], tuple] = {}
-    steps = 1 if c.config.symmetric else 2
     if task.todo is None:
         i0 = int(round(_grid_position(task.x0, xv)))
         if task.centre is not None:  # warm from the case's own periodic gait
-            cx, cy, apex, mesh = task.centre
+            cx, cy, x, mesh = task.centre
             cparams, _ = point_params(c, {task.xn: cx, task.yn: cy})
-            gait = simulate(c.config, cparams, ApexState.from_dict(apex, c.config.legs), steps)
-            if gait.ok:
-                t = time.perf_counter()
-                seed = problem.solve(*grid[(i0, 0)], warm=problem.warm_point(gait, cparams, mesh),
-                                     warm_duals=False)
-                results[(i0, 0)] = (seed, "warm", 1, time.perf_counter() - t)
-                if seed.solved:
-                    solved[(float(i0), 0.0)] = seed
+            t = time.perf_counter()
+            seed = problem.solve(*grid[(i0, 0)], warm=problem.warm_vector(x, cparams, mesh),
+                                 warm_duals=False)
+            results[(i0, 0)] = (seed, "warm", 1, time.perf_counter() - t)
+            if seed.solved:
+                solved[(float(i0), 0.0)] = seed
         tries = [i0] + [i for i in (xv.size // 4, (3 * xv.size) // 4) if i != i0]
         for i in tries[:SEEDS_PER_ROW] if not solved else ():
             t = time.perf_counter()
@@ -138,11 +137,9 @@ def solve_row(task: RowTask) -> list[dict[str, Any]]:
                 break
         order = [p for p in _outward(xv.size, 1, i0, 0.0) if p not in results]
     else:
-        for i, jn, apex, gv, mesh in task.seeds:
+        for i, jn, x, mesh in task.seeds:  # a neighbour row's solution, one row step away
             params, _ = point_params(c, {task.xn: xv[i], task.yn: float(yv[jn])})
-            gait = simulate(c.config, params, ApexState.from_dict(apex, c.config.legs), steps)
-            if gait.ok:  # a neighbour row's gait, one row step away, on its NLP's mesh
-                solved[(float(i), 1.0)] = problem.warm_point(gait, params, mesh)
+            solved[(float(i), 1.0)] = problem.warm_vector(x, params, mesh)
         order = sorted(((i, 0) for i in task.todo),
                        key=lambda p: min((abs(p[0] - s[0]) for s in task.seeds), default=0))
     results.update(_march(problem, grid, order, solved, False, ipopt=WARM_IPOPT,
@@ -155,9 +152,13 @@ def solve_row(task: RowTask) -> list[dict[str, Any]]:
     for i in points:
         if task.todo is not None and (i, 0) not in results:
             continue  # a re-seeding round reports only what it attempted
-        rows.append(table_row(i, task.j, (task.xn, xv), (task.yn, yv), grid[(i, 0)],
-                              results.get((i, 0)), gq, task.names, task.leg, task.scale,
-                              task.extra, stability=task.stability, not_reached=True))
+        att = results.get((i, 0))
+        row = table_row(i, task.j, (task.xn, xv), (task.yn, yv), grid[(i, 0)], att, gq,
+                        task.names, task.leg, task.scale, task.extra, stability=task.stability,
+                        not_reached=True)
+        if row["solved"]:  # the NLP solution, a warm start for the neighbouring rows
+            row[NLP_X] = att[0].x
+        rows.append(row)
     return rows
 
 
@@ -181,9 +182,11 @@ def _probe(problem: GaitProblem, grid: Mapping[tuple[int, int], tuple], results:
     return out
 
 
-def _reseeds(table: dict[tuple[int, int], dict], nx: int, ny: int,
+def _reseeds(table: dict[tuple[int, int], dict], xs: Mapping[tuple[int, int], np.ndarray],
+             nx: int, ny: int,
              tried: set[tuple[int, int, int]]) -> dict[int, tuple[tuple, tuple]]:
-    """Per row j: (unsolved x indices, seeds from the neighbouring rows not tried before)."""
+    """Per row j: (unsolved x indices, seeds from the neighbouring rows not tried before);
+    ``xs``: the NLP solution of each solved point."""
     out: dict[int, tuple[tuple, tuple]] = {}
     for j in range(ny):
         todo = tuple(i for i in range(nx) if not table[(i, j)]["solved"])
@@ -197,8 +200,7 @@ def _reseeds(table: dict[tuple[int, int], dict], nx: int, ny: int,
                 r = table[(i, jn)]
                 near = any(abs(i - t) <= 1 for t in todo)
                 if r["solved"] and near and (i, jn, j) not in tried:
-                    apex = {k[5:]: r[k] for k in r if k.startswith("apex_") and r[k] is not None}
-                    seeds.append((i, jn, apex, r["gait_value"], r.get("mesh") or None))
+                    seeds.append((i, jn, xs[(i, jn)], r["mesh"]))
         if seeds:
             out[j] = (todo, tuple(seeds))
     return out
@@ -230,8 +232,7 @@ def _centred(task: RowTask) -> RowTask:
     res = GaitProblem(task.case, options=task.options).solve()
     if not res.solved:
         return task
-    return replace(task, centre=(task.x0, case_value(c, task.yn), res.apex.to_dict(),
-                                 list(res.mesh)))
+    return replace(task, centre=(task.x0, case_value(c, task.yn), res.x, list(res.mesh)))
 
 
 class _Serial:
@@ -248,17 +249,19 @@ def _row_map(task0: RowTask, ny: int, pool: Any,
 
     nx = len(task0.xv)
     table: dict[tuple[int, int], dict] = {}
+    xs: dict[tuple[int, int], np.ndarray | None] = {}  # NLP solutions (kept out of the table)
     tasks = [replace(task0, j=j) for j in range(ny)]
     facts: dict[str, Any] = {"reseeded": []}
     with tqdm(total=nx * ny, desc="map rows", unit="pt", disable=not progress) as bar:
         for _, rows in _run(tasks, pool):
             for r in rows:
+                xs[(r["i"], r["j"])] = r.pop(NLP_X, None)
                 table[(r["i"], r["j"])] = r
             bar.update(len(rows))
             bar.set_postfix_str(f"solved {sum(r['solved'] for r in table.values())}")
     tried: set[tuple[int, int, int]] = set()
     for _ in range(RESEED_ROUNDS):
-        plan = _reseeds(table, nx, ny, tried)
+        plan = _reseeds(table, xs, nx, ny, tried)
         if not plan:
             break
         tasks = [replace(task0, j=j, todo=todo, seeds=seeds) for j, (todo, seeds) in plan.items()]
@@ -269,12 +272,14 @@ def _row_map(task0: RowTask, ny: int, pool: Any,
                   disable=not progress) as bar:
             for t, rows in _run(tasks, pool):
                 for r in rows:
+                    x = r.pop(NLP_X, None)
                     old = table[(r["i"], r["j"])]
                     if r["solved"] or old["status"] == NOT_REACHED:
                         r["start"] = "reseed"
                         r["attempts"] += old.get("attempts", 0)
                         r["wall_s"] += old.get("wall_s", 0.0)
                         table[(r["i"], r["j"])] = r
+                        xs[(r["i"], r["j"])] = x
                         new += int(r["solved"])
                     else:
                         old["attempts"] = old.get("attempts", 0) + r.get("attempts", 0)

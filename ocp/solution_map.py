@@ -178,8 +178,8 @@ def map_case(case: Mapping[str, Any]) -> dict[str, Any]:
 def _point_outputs(res: GaitResult, names: Sequence[str], leg: str, scale: Scale | None,
                    extra: Mapping[str, PointOutput]) -> dict[str, float]:
     out: dict[str, float] = {}
-    o = res.gait.outputs()
-    o_si = outputs_to_si(o, scale) if scale is not None else None  # = gait.outputs_si(scale)
+    o = res.gait.outputs([n for n in names if n not in extra])  # only those reported
+    o_si = outputs_to_si(o, scale) if scale is not None else None
     for name in names:
         if name in extra:
             out[name] = float(extra[name].value(res, scale))
@@ -472,7 +472,8 @@ def table_row(i: int, j: int, x: tuple[str, np.ndarray], y: tuple[str, np.ndarra
         row.update(max_abs_eig=math.nan, stable=None)
         if res.solved:
             try:
-                eig = return_map_eigenvalues(res.case.config, res.params, res.apex)
+                eig = return_map_eigenvalues(res.case.config, res.params, res.apex,
+                                             method="auto", gait=res.gait)
                 radius = float(np.max(np.abs(eig)))
                 row.update(max_abs_eig=radius, stable=radius < 1)
             except RuntimeError as exc:  # a perturbed apex falls: no return map there

@@ -295,6 +295,20 @@ class GaitProblem:
         return GaitResult(Status.GUESS, "starting point from a simulated gait", c, params, gait=gait,
                           mesh=list(mesh), nlp=nlp, x=initial_point(nlp, guess, params))
 
+    def warm_vector(self, x: np.ndarray, params: Params, mesh: list[int]) -> GaitResult:
+        """An unsolved starting point (status ``"guess"``) from ``x``, a point of this problem's
+        NLP on ``mesh`` (e.g. the solution of a neighbouring map point, shipped from another
+        process: no re-simulation and interpolation as in :meth:`warm_point`).  ValueError if
+        ``x`` does not have the NLP's size."""
+        mesh = [int(n) for n in mesh]
+        nlp = build_nlp(self.case, self.free, self.gait_free, mesh, self.options, self.hook,
+                        self.hook_key)
+        x = np.asarray(x, dtype=float).ravel()
+        if x.size != nlp.lbx.size:
+            raise ValueError(f"x has {x.size} values; the NLP on mesh {mesh} has {nlp.lbx.size}")
+        return GaitResult(Status.GUESS, "starting point from a solved NLP vector", self.case,
+                          params, mesh=mesh, nlp=nlp, x=x.copy())
+
     def refined(self, result: GaitResult, gait_value: float, *,
                 hook_values: dict[str, Any] | None = None,
                 ipopt: Mapping[str, Any] | None = None) -> GaitResult:
