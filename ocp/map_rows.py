@@ -41,8 +41,12 @@ REACH = 2.0
 #: Measured on a 16 x 16 builtin:geyer_2006 map (1 worker): solved points took 5 iterations
 #: (median; 90 %: 7); the failed ones 29 (infeasible) to 60 and 60 % of the map's time.  A cap of
 #: 12 made the map 1.6x faster (17.3 -> 10.6 s) and left 2 of 128 periodic points unsolved
-#: from their neighbours (31 and 36 iterations).
-WARM_IPOPT = {"max_iter": 12}
+#: from their neighbours (31 and 36 iterations).  The barrier parameter is monotone: IPOPT's
+#: default adaptive rule (its quality-function search: extra solves of the KKT system in every
+#: iteration) took 7 of the 11 ms of a 3-iteration warm solve; on the 40 x 40 map (1 worker,
+#: interleaved runs) the map's CPU time went from 39.5-41.1 s to 37.1-37.7 s with the same 834
+#: periodic points, the same iteration counts and re-seeding, |lambda| within 2e-7.
+WARM_IPOPT = {"max_iter": 12, "mu_strategy": "monotone"}
 #: Key of a solved row's NLP solution in :func:`solve_row`'s rows (a warm start shipped to the
 #: neighbouring rows; taken out of the map's table by :func:`row_map`).
 NLP_X = "_nlp_x"
