@@ -8,18 +8,21 @@ both directions, every point warm-started from the nearest solved one of the row
 package's process pool (:func:`slipfit.ocp.pool.process_map`; ``workers=1``: in this process).
 
 Re-seeding: a row's march can lose the branch (its seed is outside the region of periodic gaits,
-or a warm start fails across a fold).  After all rows are done, every unsolved point whose
-neighbouring row (j - 1 or j + 1) is solved at an x within one grid step is retried, warm-started
-from that neighbour's NLP solution (shipped with its row's results; the same NLP, on the
-neighbour's mesh), and the row marches on from every point solved so; this repeats until a round
-solves nothing new (at most :data:`RESEED_ROUNDS`).  Every point reported solved is verified by
-re-simulation (:class:`~slipfit.ocp.solve.GaitProblem`).
+or a warm start fails across a fold).  Every unsolved point whose neighbouring row (j - 1 or
+j + 1) is solved at an x within one grid step is retried, warm-started from that neighbour's NLP
+solution (shipped with its row's results; the same NLP, on the neighbour's mesh), and the row
+marches on from every point solved so; a row is re-seeded again whenever a neighbour solves
+points it has not tried (at most :data:`RESEED_ROUNDS` times), until no row has an untried
+seed.  There is no barrier between rounds (:func:`_row_map`): a row is re-seeded as soon as its
+own and its neighbours' first passes are in, while other rows still run; results are taken in
+submission order, so the map does not depend on which worker finishes first.  Every point
+reported solved is verified by re-simulation (:class:`~slipfit.ocp.solve.GaitProblem`).
 """
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -31,8 +34,8 @@ from .solution_map import (NOT_REACHED, PointOutput, _grid_position, _march, _ou
                            case_value, point_params, table_row)
 from .solve import GaitProblem
 
-#: Re-seeding rounds from neighbouring rows after the first pass (see the module docstring);
-#: each round reaches one row further, and a round only re-solves rows with new seeds.
+#: Re-seeding tasks per row at most (see the module docstring); each is planned only when the
+#: row has seeds it has not tried.
 RESEED_ROUNDS = 100
 #: Grid steps along a row a warm start may come from (2: a march steps over one failed point).
 REACH = 2.0
@@ -76,7 +79,7 @@ class RowTask:
     todo : tuple of int or None
         The x indices to solve (None: the whole row, from a cold seed).
     seeds : tuple of (i, j_neighbour, x, mesh)
-        Solved points of neighbouring rows to warm-start from (re-seeding rounds): their NLP
+        Solved points of neighbouring rows to warm-start from (re-seeding tasks): their NLP
         solution ``x`` on ``mesh`` (intervals per phase: the same NLP, no new one to build).
     centre : (x, y, NLP solution, mesh) or None
         The case's own periodic gait at its (x, y) values: each row's seed is warm-started from
@@ -85,7 +88,7 @@ class RowTask:
         Add the return-map eigenvalue columns.
     probe : int
         0: off.  N: in every N-th row, a cold solve at every N-th x index the march did not
-        reach (islands of periodic gaits), marched from where it solves; the re-seeding rounds
+        reach (islands of periodic gaits), marched from where it solves; the re-seeding tasks
         then carry an island to the other rows.
     """
 
@@ -110,7 +113,7 @@ class RowTask:
 
 def solve_row(task: RowTask) -> list[dict[str, Any]]:
     """Solve one row (see the module docstring); returns its :func:`table_row` rows (only the
-    ``todo`` points in a re-seeding round)."""
+    ``todo`` points in a re-seeding task)."""
     c = parse_case(task.case)
     problem = GaitProblem(task.case, options=task.options)
     xv, yv = np.asarray(task.xv, float), np.asarray(task.yv, float)
@@ -155,7 +158,7 @@ def solve_row(task: RowTask) -> list[dict[str, Any]]:
     points = range(xv.size) if task.todo is None else task.todo
     for i in points:
         if task.todo is not None and (i, 0) not in results:
-            continue  # a re-seeding round reports only what it attempted
+            continue  # a re-seeding task reports only what it attempted
         att = results.get((i, 0))
         row = table_row(i, task.j, (task.xn, xv), (task.yn, yv), grid[(i, 0)], att, gq,
                         task.names, task.leg, task.scale, task.extra, stability=task.stability,
@@ -186,37 +189,33 @@ def _probe(problem: GaitProblem, grid: Mapping[tuple[int, int], tuple], results:
     return out
 
 
-def _reseeds(table: dict[tuple[int, int], dict], xs: Mapping[tuple[int, int], np.ndarray],
-             nx: int, ny: int,
-             tried: set[tuple[int, int, int]]) -> dict[int, tuple[tuple, tuple]]:
-    """Per row j: (unsolved x indices, seeds from the neighbouring rows not tried before);
-    ``xs``: the NLP solution of each solved point."""
-    out: dict[int, tuple[tuple, tuple]] = {}
-    for j in range(ny):
-        todo = tuple(i for i in range(nx) if not table[(i, j)]["solved"])
-        if not todo:
+def _row_seeds(table: Mapping[tuple[int, int], dict], xs: Mapping[tuple[int, int], Any],
+               nx: int, ny: int, j: int,
+               tried: set[tuple[int, int, int]]) -> tuple[tuple, tuple] | None:
+    """Row j's (unsolved x indices, seeds from its neighbouring rows not tried before), or None
+    when it has no unsolved point or no new seed; ``xs``: the NLP solution of each solved point."""
+    todo = tuple(i for i in range(nx) if not table[(i, j)]["solved"])
+    if not todo:
+        return None
+    seeds = []
+    for jn in (j - 1, j + 1):
+        if not 0 <= jn < ny:
             continue
-        seeds = []
-        for jn in (j - 1, j + 1):
-            if not 0 <= jn < ny:
-                continue
-            for i in range(nx):
-                r = table[(i, jn)]
-                near = any(abs(i - t) <= 1 for t in todo)
-                if r["solved"] and near and (i, jn, j) not in tried:
-                    seeds.append((i, jn, xs[(i, jn)], r["mesh"]))
-        if seeds:
-            out[j] = (todo, tuple(seeds))
-    return out
+        for i in range(nx):
+            r = table[(i, jn)]
+            near = any(abs(i - t) <= 1 for t in todo)
+            if r["solved"] and near and (i, jn, j) not in tried:
+                seeds.append((i, jn, xs[(i, jn)], r["mesh"]))
+    return (todo, tuple(seeds)) if seeds else None
 
 
 def row_map(task0: RowTask, ny: int, workers: int, *,
             progress: bool = True) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """All rows of the map from the template ``task0`` (its ``j`` is ignored), on one process
-    pool of ``workers`` kept for every round (1: in this process).
+    pool of ``workers`` kept for every task (1: in this process).
 
-    Returns the table rows (one per grid point) and run facts (``reseeded``: points solved per
-    re-seeding round, at most :data:`RESEED_ROUNDS` rounds).
+    Returns the table rows (one per grid point) and run facts (``reseeded``: points solved by
+    each re-seeding task, in the order they were taken).
     """
 
     if workers == 1:
@@ -240,65 +239,103 @@ def _centred(task: RowTask) -> RowTask:
 
 
 class _Serial:
-    """:class:`~slipfit.ocp.pool.ProcessPool`'s ``map`` in this process."""
+    """:class:`~slipfit.ocp.pool.ProcessPool`'s ``submit`` in this process (run when its result
+    is asked for)."""
 
-    def map(self, fn, items):
-        for k, item in enumerate(items):
-            yield k, fn(item), None
+    def submit(self, fn, item):
+        return _Deferred(fn, item)
+
+
+class _Deferred:
+    def __init__(self, fn, item):
+        self.fn, self.item = fn, item
+
+    def result(self):
+        return self.fn(self.item)
 
 
 def _row_map(task0: RowTask, ny: int, pool: Any,
              progress: bool) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Every row's first pass is submitted at once; results are taken in submission order (so
+    the run does not depend on which worker finishes first), and after each one every row next
+    to it whose own and neighbours' first passes are in, and that has no task in flight, is
+    re-seeded from the neighbours' solved points it has not tried (a new task at the end of the
+    queue).  No barrier between rounds: re-seeding overlaps the first pass and other rows'
+    re-seeding.  Ends when no task is in flight and no row has an untried seed."""
+    from collections import deque
+
     from tqdm.auto import tqdm
 
     nx = len(task0.xv)
     table: dict[tuple[int, int], dict] = {}
     xs: dict[tuple[int, int], np.ndarray | None] = {}  # NLP solutions (kept out of the table)
-    tasks = [replace(task0, j=j) for j in range(ny)]
     facts: dict[str, Any] = {"reseeded": []}
-    with tqdm(total=nx * ny, desc="map rows", unit="pt", disable=not progress) as bar:
-        for _, rows in _run(tasks, pool):
-            for r in rows:
-                xs[(r["i"], r["j"])] = r.pop(NLP_X, None)
-                table[(r["i"], r["j"])] = r
-            bar.update(len(rows))
-            bar.set_postfix_str(f"solved {sum(r['solved'] for r in table.values())}")
     tried: set[tuple[int, int, int]] = set()
-    for _ in range(RESEED_ROUNDS):
-        plan = _reseeds(table, xs, nx, ny, tried)
-        if not plan:
-            break
-        tasks = [replace(task0, j=j, todo=todo, seeds=seeds) for j, (todo, seeds) in plan.items()]
-        for t in tasks:
-            tried.update((s[0], s[1], t.j) for s in t.seeds)
-        new = 0
-        with tqdm(total=sum(len(t.todo) for t in tasks), desc="map re-seed", unit="pt",
-                  disable=not progress) as bar:
-            for t, rows in _run(tasks, pool):
+    first_done: set[int] = set()
+    in_flight: dict[int, int] = {}
+    n_reseeds = [0] * ny
+    queue: deque = deque()
+
+    def submit(task: RowTask) -> None:
+        queue.append((task, pool.submit(solve_row, task)))
+        in_flight[task.j] = in_flight.get(task.j, 0) + 1
+
+    def eligible(j: int) -> bool:
+        return (0 <= j < ny and j in first_done and not in_flight.get(j)
+                and n_reseeds[j] < RESEED_ROUNDS
+                and all(jn in first_done for jn in (j - 1, j + 1) if 0 <= jn < ny))
+
+    for j in range(ny):
+        submit(replace(task0, j=j))
+    with tqdm(total=nx * ny, desc="map rows", unit="pt", disable=not progress) as bar:
+        while queue:
+            task, fut = queue.popleft()
+            try:
+                rows = fut.result()
+            except Exception as exc:  # the task raised, its worker was lost, or unpicklable
+                raise RuntimeError(f"map row {task.j} failed in its worker: "
+                                   f"{type(exc).__name__}: {exc}") from exc
+            in_flight[task.j] -= 1
+            if task.todo is None:
                 for r in rows:
-                    x = r.pop(NLP_X, None)
-                    old = table[(r["i"], r["j"])]
-                    if r["solved"] or old["status"] == NOT_REACHED:
-                        r["start"] = "reseed"
-                        r["attempts"] += old.get("attempts", 0)
-                        r["wall_s"] += old.get("wall_s", 0.0)
-                        table[(r["i"], r["j"])] = r
-                        xs[(r["i"], r["j"])] = x
-                        new += int(r["solved"])
-                    else:
-                        old["attempts"] = old.get("attempts", 0) + r.get("attempts", 0)
-                        old["wall_s"] = old.get("wall_s", 0.0) + r.get("wall_s", 0.0)
-                bar.update(len(t.todo))
-        facts["reseeded"].append(new)
-        if not new:
-            break
+                    xs[(r["i"], r["j"])] = r.pop(NLP_X, None)
+                    table[(r["i"], r["j"])] = r
+                first_done.add(task.j)
+                bar.update(len(rows))
+            else:
+                facts["reseeded"].append(_merge_reseed(table, xs, rows))
+            bar.set_postfix_str(f"solved {sum(r['solved'] for r in table.values())}, "
+                                f"re-seeds {len(facts['reseeded'])}")
+            for j in (task.j - 1, task.j, task.j + 1):
+                if not eligible(j):
+                    continue
+                plan = _row_seeds(table, xs, nx, ny, j, tried)
+                if plan is None:
+                    continue
+                todo, seeds = plan
+                tried.update((sd[0], sd[1], j) for sd in seeds)
+                n_reseeds[j] += 1
+                submit(replace(task0, j=j, todo=todo, seeds=seeds))
     return [table[(i, j)] for j in range(ny) for i in range(nx)], facts
 
 
-def _run(tasks: Sequence[RowTask], pool: Any) -> Iterator[tuple[RowTask, list[dict[str, Any]]]]:
-    """Rows of each task as it finishes."""
-    for k, rows, exc in pool.map(solve_row, tasks):
-        if exc is not None:
-            raise RuntimeError(f"map row {tasks[k].j} failed in its worker: "
-                               f"{type(exc).__name__}: {exc}") from exc
-        yield tasks[k], rows
+def _merge_reseed(table: dict[tuple[int, int], dict], xs: dict[tuple[int, int], Any],
+                  rows: list[dict[str, Any]]) -> int:
+    """Enter a re-seeding task's rows (a point newly solved, or attempted for the first time,
+    replaces its entry; otherwise only its attempts and time add up); returns the points it
+    solved."""
+    new = 0
+    for r in rows:
+        x = r.pop(NLP_X, None)
+        old = table[(r["i"], r["j"])]
+        if r["solved"] or old["status"] == NOT_REACHED:
+            r["start"] = "reseed"
+            r["attempts"] += old.get("attempts", 0)
+            r["wall_s"] += old.get("wall_s", 0.0)
+            table[(r["i"], r["j"])] = r
+            xs[(r["i"], r["j"])] = x
+            new += int(r["solved"])
+        else:
+            old["attempts"] = old.get("attempts", 0) + r.get("attempts", 0)
+            old["wall_s"] = old.get("wall_s", 0.0) + r.get("wall_s", 0.0)
+    return new

@@ -88,6 +88,11 @@ class ProcessPool:
         while this process does something else; does not wait."""
         self._submit(fn, [None] * self.workers)
 
+    def submit(self, fn: Callable[[Any], Any], item: Any) -> Future:
+        """``fn(item)`` on a worker; its :class:`~concurrent.futures.Future` (``result()``
+        raises what the task raised, or ``BrokenProcessPool`` when its worker was lost)."""
+        return self._submit(fn, [item])[0]
+
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]
             ) -> Iterator[tuple[int, Any, BaseException | None]]:
         """``fn(item)`` for every item, in completion order, as ``(index, result, error)``

@@ -156,3 +156,16 @@ def test_cli_map_writes_table_json_and_figure(tmp_path):
     assert "read as degrees" in doc["notes"][0]
     assert all(math.isclose(q["td_angle_deg"], math.degrees(q["td_angle"])) for q in pts)
     assert any(q["solved"] for q in pts)
+
+
+def test_row_map_does_not_depend_on_the_number_of_workers(rows_map):
+    # results are taken in submission order and re-seeds planned from them: one process (tasks
+    # run in order) and two (tasks finish in any order) give the same map
+    one = solution_map(geyer_2006_case(), x=("k", KS), y=("td_angle", THS), workers=1,
+                       stability=True)
+    assert (one.solved == rows_map.solved).all()
+    assert list(one.status) == list(rows_map.status)
+    s = one.solved
+    assert np.allclose(one.apex_y[s], rows_map.apex_y[s], rtol=0, atol=1e-12)
+    assert np.allclose(one.max_abs_eig[s], rows_map.max_abs_eig[s], rtol=0, atol=1e-12)
+    assert one.attrs["reseeded"] == rows_map.attrs["reseeded"]
