@@ -27,7 +27,6 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
-from scipy.stats import qmc
 
 from slipfit.models.params import Params
 from slipfit.models.status import Status
@@ -83,6 +82,8 @@ def sample_starts(free: Sequence[FreeVar], n: int, seed: int = 0, method: str = 
     d = len(free)
     rows = [np.array([f.start for f in free], float)]
     if n > 1 and d:
+        from scipy.stats import qmc  # here: scipy.stats takes ~1 s to import (slipfit.fits)
+
         if method == "sobol":
             eng = qmc.Sobol(d, scramble=True, seed=seed)
         elif method == "halton":
