@@ -5,8 +5,30 @@ independent single cold solves.
 
 Run: ``nice -n 19 python benchmarks/bench_map.py [--n 40] [--workers 2] [--no-serial]``
 
-Measured 2026-12-22 on the 2 shared cores (load average 3.5-7 from other jobs: wall times are
-inflated, the CPU seconds are not), niced, 40 x 40 = 1600 points, 2 workers:
+Measured 2026-12-22 (branch map2), 2 shared cores, niced, 40 x 40 = 1600 points, 2 workers;
+before/after runs of ``slipfit map builtin:geyer_2006 --over k=10:60:40 td_angle=15:25:40
+--workers 2`` alternated on the same machine (this machine is ~1.6x slower than the one of the
+figures further down: there the same command took 26.8 s / 46.7 CPU s before):
+
+- before (b9718cc): 44.0 s wall, 72.1 CPU s (load 2.6 -> 2.2, i.e. only this run); idle
+  earlier: 42.7-43.4 s, 72.0-73.1 CPU s.
+- after: 24.0 s wall, 37.1 CPU s in the same conditions (load 2.2 -> 2.3); 834 of 1600
+  periodic, 66 stable, the same points as before, |lambda| within 1.1e-3 of the old central
+  differences (which are off by up to 9e-4 at |lambda| ~ 10, see
+  tests/test_models_stability_variational.py), no stable/unstable verdict changed.
+  ``--no-serial`` (load 3.3-4.1): 834 solved, 66 stable, 97 re-seeding tasks; CPU 36.6 s; 20
+  random points vs independent cold single solves: 20/20 same status, 10 on the same branch
+  agree to 7.4e-8, 2 on another fixed point of the same parameters.
+- Where the CPU went (cProfile, 1 process): return-map eigenvalues 23.5 -> 3.2 s (variational
+  Jacobian of the verification re-simulation instead of 4 simulations), the map's outputs 13.3 s
+  -> ~0 (only ``speed``, no recorded trajectory), 3.7 s of Phase comparisons in simguess -> 0,
+  re-seeds re-simulated and interpolated (5 s) -> the neighbour's NLP vector, IPOPT's adaptive
+  barrier rule -> monotone in warm solves (-7 %), re-seeding without round barriers (the same
+  1193 solves; workers busy ~90 % of the map instead of idling between rounds).  What remains:
+  IPOPT ~55 %, verification re-simulations ~25 %, eigenvalues ~8 %.
+
+Earlier (before map2), with load average 3.5-7 from other jobs (wall times inflated, the CPU
+seconds are not):
 
 After merging main (lazy rk recording) and with re-seeding until no round solves more:
 
@@ -108,7 +130,8 @@ def main() -> None:
     cpu = _cpu() - cpu0
     print(f"row-parallel {a.n}x{a.n}, {a.workers} workers, probe {a.probe}: {wall:.1f} s, "
           f"{int(df.solved.sum())} solved, {int((df.stable == True).sum())} stable, "  # noqa: E712
-          f"re-seeded per round {df.attrs['reseeded']}; CPU {cpu:.1f} s (this process + workers: "
+          f"{len(df.attrs['reseeded'])} re-seeding tasks solved {sum(df.attrs['reseeded'])}; "
+          f"CPU {cpu:.1f} s (this process + workers: "
           f"on {a.workers} free cores the wall would be about {cpu / a.workers:.1f} s)")
     if not a.no_serial:
         t = time.perf_counter()
