@@ -146,7 +146,15 @@ def return_map_jacobian_variational(config: ModelConfig, params: Params, apex: A
     on the event function); the touchdown COP p_j = x + sin(theta_td,j) moves with x.  The step
     sizes are held (their choice changes the result only at the integration tolerance), so the
     result is the derivative of the simulated map to about the simulator's rtol, without the
-    step-size noise that limits the central differences of :func:`return_map_jacobian` (~1e-6).
+    step-size noise that limits the central differences of :func:`return_map_jacobian` (~1e-6)
+    and without their O(h^2) truncation error (up to ~1e-3 at |lambda| ~ 10 with h = 1e-5).
+
+    The final apex is the maximum of y the simulation chose (the highest of the step); the
+    Jacobian is that of the section vy = 0 through it.  Where a gait has two maxima of nearly
+    the same height in one single support, the highest-maximum map jumps under a small
+    perturbation and central differences straddle the jump (they grow like 1/h: seen at
+    k~ = 11.3, theta_td = 24.5 deg, two maxima 5e-8 apart), while this Jacobian stays that of
+    one smooth section of the periodic orbit.
 
     Parameters
     ----------
