@@ -49,3 +49,25 @@ def test_register_output_checks_its_record():
     with pytest.raises(ValueError, match="needs a formula"):
         register_output(OutputSpec("x_test", "x", Keying.GAIT, "length"))
     assert "x_test" not in OUTPUTS
+
+
+def test_outputs_by_name_are_the_full_outputs_and_events_only_need_no_trajectory():
+    from slipfit.models.case import parse_case
+    from slipfit.models.simulate import simulate
+    from slipfit.ocp.cases import geyer_2006_case
+    from slipfit.ocp.solve import GaitProblem
+
+    res = GaitProblem(geyer_2006_case()).solve()
+    assert res.solved, res.message
+    c = parse_case(geyer_2006_case())
+    fresh = lambda: simulate(c.config, res.params, res.apex, 2)  # noqa: E731
+    g = fresh()
+    some = g.outputs(["speed", "energy", "step_time"])
+    assert set(some) == {"speed", "energy", "step_time"}
+    assert not any(ph.recorded for ph in g.phases)  # event formulas: no samples recorded
+    full = fresh().outputs()
+    for name, v in some.items():
+        assert v == full[name]
+    assert fresh().outputs(["peak_fy"])["peak_fy"] == full["peak_fy"]
+    with pytest.raises(KeyError, match="cadence"):
+        fresh().outputs(["cadence"])  # SI only
