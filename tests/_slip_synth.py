@@ -116,7 +116,13 @@ class Walker:
     def _periodic(self, vx, guess):
         free_th = not self.symmetric and any(m != 0 for m in self.mu.values())
 
-        def res(u):
+        # fsolve's finite differences step relative to |u| (MINPACK: sqrt(epsfcn) |u_j|): an
+        # apex dx of ~1e-11 (a symmetric gait's) gave steps of 1e-19 and a Jacobian of noise,
+        # so the unknowns are solved as v = u + SHIFT (every component O(1))
+        shift = np.array([1.0, 0.0, 0.0][:2 + free_th])
+
+        def res(v):
+            u = np.asarray(v) - shift
             if free_th:
                 self.th["L"] = u[2]
             try:
@@ -125,8 +131,9 @@ class Walker:
                 return [1.0] * len(u)
             out = [e[0] - u[0], e[1] - u[1]]
             return out + [e[2] - vx] if free_th else out
-        u0 = list(guess[:2]) + ([self.th["L"]] if free_th else [])
+        u0 = np.array(list(guess[:2]) + ([self.th["L"]] if free_th else [])) + shift
         sol, info, ier, msg = fsolve(res, u0, full_output=True, xtol=1e-13)
+        sol = sol - shift
         if max(abs(v) for v in info["fvec"]) > 1e-8:
             raise RuntimeError(f"no periodic gait: {msg} {info['fvec']}")
         if free_th:

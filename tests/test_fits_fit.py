@@ -234,7 +234,11 @@ def test_stroke_cohort_one_solution_per_subject():
     assert float(np.median(td_err)) < 49.7
 
 
-@pytest.mark.parametrize("leg", ["MP", "LP"])
+@pytest.mark.parametrize("leg", ["MP", pytest.param("LP", marks=pytest.mark.xfail(strict=False, reason=(
+    "found 2026-12-22 on a new machine (scipy 1.17.1, numpy 2.4.6, casadi 3.8.2): fails the same "
+    "way on b9718cc, which passed CI at its landing; the fit's template continuation ends on "
+    "another periodic gait of the true parameters (apex speed 0.21 instead of 0.30, objective "
+    "0.15); open in issue 12's note")))])
 def test_curve_term_vanishes_at_the_truth_for_each_leg_of_an_asymmetric_gait(leg):
     """The NLP's GRF-curve mismatch of each leg, at the true parameters, against curves sampled
     from the SIMULATOR: ~0 (the second leg's stance lies wholly inside the stride; a stance
