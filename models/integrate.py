@@ -357,12 +357,7 @@ class RKSensitivity:
         n = S.size
         if n == 0:
             return V
-        N = max(16, int(math.ceil(n / 16.0)) * 16)
-        pad = N - n
-        if pad:
-            X = np.hstack([X, np.repeat(X[:, -1:], pad, axis=1)])
-            Z = np.hstack([Z, np.repeat(Z[:, -1:], pad, axis=1)]) if Z.shape[0] else np.zeros((0, N))
-            S = np.concatenate([S, np.zeros(pad)])
+        N, X, Z, S = _pad_columns(X, Z, S, 16)
         f = self.acc_map.get(N)
         if f is None:
             f = self.acc_map[N] = self.tangent.mapaccum("rk_tangent_acc", N)
@@ -502,12 +497,7 @@ class PhaseIntegrator:
     def dense_many(self, X: np.ndarray, Z: np.ndarray, S: np.ndarray) -> np.ndarray:
         """``dense`` at columns (X[:, i], Z[:, i], S[i]); returns the output matrix (rows x n)."""
         n = S.size
-        m = max(64, int(math.ceil(n / 64.0)) * 64)
-        pad = m - n
-        if pad:
-            X = np.hstack([X, np.repeat(X[:, -1:], pad, axis=1)])
-            Z = np.hstack([Z, np.repeat(Z[:, -1:], pad, axis=1)]) if Z.shape[0] else np.zeros((0, m))
-            S = np.concatenate([S, np.zeros(pad)])
+        m, X, Z, S = _pad_columns(X, Z, S, 64)
         self.n_calls += 1
         self.n_rhs += 13 * n
         out = self.fns.dense_n(m).call([X, Z, self.par(0.0), S.reshape(1, -1)])[0]
@@ -672,3 +662,18 @@ class PhaseIntegrator:
                            [np.array(v, dtype=float).reshape(len(v), self.fns.nd) for v in y_ev],
                            [np.array(v, dtype=float).reshape(len(v), na) for v in z_ev], status, h,
                            self.n_rhs, self.n_calls)
+
+
+def _pad_columns(X: np.ndarray, Z: np.ndarray, S: np.ndarray, block: int
+                 ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """Columns (X, Z, S) padded to a multiple of ``block`` (at least one block) by repeating the
+    last column with step size 0, so one mapped CasADi function of that width serves many
+    lengths; returns (width, X, Z, S)."""
+    n = S.size
+    width = max(block, int(math.ceil(n / float(block))) * block)
+    pad = width - n
+    if pad:
+        X = np.hstack([X, np.repeat(X[:, -1:], pad, axis=1)])
+        Z = np.hstack([Z, np.repeat(Z[:, -1:], pad, axis=1)]) if Z.shape[0] else np.zeros((0, width))
+        S = np.concatenate([S, np.zeros(pad)])
+    return width, X, Z, S

@@ -222,7 +222,7 @@ LAZY_FIELDS = ("t", "com", "cop", "cop_speed", "fx", "fy", "length", "residual",
 """Attributes of :class:`Phase` computed on first use for the ``rk`` method."""
 
 
-@dataclass
+@dataclass(eq=False)  # identity: == of recorded arrays is meaningless (and would record them)
 class Phase:
     """Dense trajectory of one SS or DS phase.
 

@@ -39,9 +39,7 @@ def _sample(gait: Gait, ts: np.ndarray, legs, law) -> tuple[np.ndarray, np.ndarr
     """States (m, n) and algebraic COPs (m, na) at the times ``ts``, grouped by the simulated
     phase holding each time: one dense call per phase."""
     ts = np.atleast_1d(np.asarray(ts, dtype=float))
-    # by identity: Phase's dataclass == would compare (and so record) every phase's samples
-    pos = {id(ph): k for k, ph in enumerate(gait.phases)}
-    which = np.array([pos[id(_window_phase(gait, float(t)))] for t in ts])
+    which = np.array([gait.phases.index(_window_phase(gait, float(t))) for t in ts])
     X = Z = None
     for p in np.unique(which):
         idx = np.flatnonzero(which == p)

@@ -201,7 +201,7 @@ def cv_tasks(subjects: Sequence[Subject], models: Sequence[str], *, starts: int 
 
 
 # ---------------------------------------------------------------------- results
-def _model_value(doc: Mapping[str, Any] | None, si_name: str, leg: str | None) -> float | None:
+def model_value(doc: Mapping[str, Any] | None, si_name: str, leg: str | None) -> float | None:
     """A solved fit's output (SI, ``outputs_si``) of (si_name, leg); None when not solved."""
     if not doc or doc.get("status") != Status.SOLVED:
         return None
@@ -211,7 +211,7 @@ def _model_value(doc: Mapping[str, Any] | None, si_name: str, leg: str | None) -
     return float(v) if v is not None and math.isfinite(float(v)) else None
 
 
-def _err(pred: float | None, meas: float) -> float:
+def error_pct(pred: float | None, meas: float) -> float:
     """|relative error| in %; inf for a missing prediction (a failed fit is a miss)."""
     return math.inf if pred is None else abs(100.0 * (pred - meas) / meas)
 
@@ -245,16 +245,16 @@ def cv_table(docs: Mapping[tuple[str, str], Mapping[str, Any]], subjects: Sequen
         meas = measured_value(s, name, leg)
         si = _si_name(s, name)
         cv_doc, fit_doc = docs.get(t.key), docs.get((s.id, variant))
-        pred, fitted = _model_value(cv_doc, si, leg), _model_value(fit_doc, si, leg)
+        pred, fitted = model_value(cv_doc, si, leg), model_value(fit_doc, si, leg)
         other = _other_leg(s, name, leg)
         rows.append({
             "variant": variant, "subject_id": s.id, "target": name, "leg": leg, "measured": meas,
-            "predicted": pred, "error_pct": _err(pred, meas),
+            "predicted": pred, "error_pct": error_pct(pred, meas),
             "status": (cv_doc or {}).get("status", "missing"),
             "reason": None if (cv_doc or {}).get("status") == Status.SOLVED else (cv_doc or {}).get("message"),
-            "fitted": fitted, "fitted_error_pct": _err(fitted, meas),
+            "fitted": fitted, "fitted_error_pct": error_pct(fitted, meas),
             "fitted_status": (fit_doc or {}).get("status", "missing"),
-            OTHER_LEG: other, f"{OTHER_LEG}_error_pct": None if other is None else _err(other, meas),
+            OTHER_LEG: other, f"{OTHER_LEG}_error_pct": None if other is None else error_pct(other, meas),
             "cv_model": t.model_variant})
     return pd.DataFrame(rows, columns=list(CV_COLUMNS))
 

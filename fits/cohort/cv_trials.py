@@ -35,7 +35,7 @@ from slipfit.models.status import Status
 
 from ..subjects.subject import Subject
 from .batch import PredictTask
-from .cv import (CV_COLUMNS, CV_TAG, CV_TRIALS, OTHER_LEG, _err, _model_value, cv_summary,
+from .cv import (CV_COLUMNS, CV_TAG, CV_TRIALS, OTHER_LEG, cv_summary, error_pct, model_value,
                  measured_value, write_cv_files)
 from .store import CohortStore
 
@@ -140,16 +140,16 @@ def trials_table(docs: Mapping[tuple[str, str], Mapping[str, Any]],
                 status, reason = "missing", "not predicted"
             for name, leg in _names(b):
                 meas = measured_value(b, name, leg)
-                pred, fitted = _model_value(pdoc, name, leg), _model_value(fdoc, name, leg)
+                pred, fitted = model_value(pdoc, name, leg), model_value(fdoc, name, leg)
                 other = measured_value(a, name, leg)
                 rows.append({
                     "variant": variant, "subject_id": b.id, "target": name, "leg": leg,
-                    "measured": meas, "predicted": pred, "error_pct": _err(pred, meas),
+                    "measured": meas, "predicted": pred, "error_pct": error_pct(pred, meas),
                     "status": status, "reason": None if status == Status.SOLVED else reason,
-                    "fitted": fitted, "fitted_error_pct": _err(fitted, meas),
+                    "fitted": fitted, "fitted_error_pct": error_pct(fitted, meas),
                     "fitted_status": (fdoc or {}).get("status", "missing"),
                     OTHER_TRIAL: other,
-                    f"{OTHER_TRIAL}_error_pct": None if other is None else _err(other, meas),
+                    f"{OTHER_TRIAL}_error_pct": None if other is None else error_pct(other, meas),
                     "cv_model": key[1], "from_trial": a.id})
     return pd.DataFrame(rows, columns=list(TRIAL_COLUMNS))
 
