@@ -62,7 +62,7 @@ def test_the_result_is_strict_json_and_names_its_configuration(result):
     assert d["status"] == "solved" and d["subject_id"] == result.subject.id
     assert d["config"]["free"] == ["k", "td_angle", "d", "apex_speed"]
     assert set(d["config"]["ipopt_layers"]) == {"fit", "continuation_jump", "continuation_step",
-                                                "careful", "seeded_start"}
+                                                "careful", "seeded_start", "own_start"}
     assert d["fit_solver"]["n_starts"] == 1 and d["starts"][0]["solves"]
     assert d["params_si"]["d"]["R"] == pytest.approx(d["params"]["d"]["R"] * 0.93
                                                      if isinstance(d["params"]["d"], dict)

@@ -122,11 +122,6 @@ def test_bad_uncertainty_options_name_the_field(value, field):
         fit(subj, free=["k", "rho"], starts=1, uncertainty=value)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "found 2026-12-22 on a new machine (scipy 1.17.1, numpy 2.4.6, casadi 3.8.2): fails the same "
-    "way on b9718cc, which passed CI at its landing; the apex_speed profile end's refit rises "
-    "3.5e-6 where 1.1e-3 is predicted (the fixed-apex-speed refit finds another optimum); "
-    "open in issue 14's note"))
 def test_profile_intervals_rise_as_the_linearisation_predicts():
     """``method: "profile"``: each interval end is a RE-SOLVED fit with that quantity held
     fixed, where the objective rose by q^2 V_jj / (H^-1)_jj.  At 2 % noise the Gauss-Newton ends

@@ -2,7 +2,12 @@
 
 Starts: start 0 is the template gait continued to the data (:mod:`slipfit.fits.fitting.startgait`;
 if that fails, the given start values from a forward-simulation guess);
-start 1 the given start values; the others a scrambled Sobol (or Halton) sequence seeded with
+start 1 the given start values (after a solved template start: from their own forward-simulation
+guess, capped by :data:`~slipfit.fits.fitting.options.OWN_START_IPOPT`, and only if that fails
+from the best trajectory; a start seeded from the best trajectory stays on its branch of gaits:
+on an asymmetric omega2 subject with two periodic gaits of the true parameters, start 0 ended on
+the other one, apex speed 0.21 against 0.30, objective 0.15, and the given start 0.30 seeded from
+it went back there); the others a scrambled Sobol (or Halton) sequence seeded with
 ``seed`` over the free parameters' bounds (k~ and other positive scale parameters log-uniform).
 Same seed, same starts, same answer.
 
@@ -31,7 +36,7 @@ import numpy as np
 from slipfit.models.params import Params
 from slipfit.models.status import Status
 
-from .options import FIT_USE_ATLAS, SEEDED_START_IPOPT, SolveLog
+from .options import FIT_USE_ATLAS, OWN_START_IPOPT, SEEDED_START_IPOPT, SolveLog
 from .startgait import first_start, next_gait_value
 
 LOG_UNIFORM = ("k",)
@@ -152,13 +157,17 @@ def _rel_change(a: dict[str, float], b: dict[str, float]) -> float:
 
 def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params: Params, *,
                 base=None, fallback: bool = False, index: int = 0, gait_default: float | None = None,
-                best_objective: float = math.inf, log: SolveLog | None = None) -> StartRecord:
+                best_objective: float = math.inf, log: SolveLog | None = None,
+                scan_ipopt: dict[str, Any] | None = None) -> StartRecord:
     """Solve one start (see the module docstring); returns its :class:`StartRecord`.
 
     A start seeded from ``base`` is explored on ``base``'s mesh with :data:`SEEDED_START_IPOPT`;
     one that converges there without passing the verification is refined (and verified) only if
     its objective beats ``best_objective``: a worse optimum is not worth the finer mesh.
-    ``log`` (default: a new one) records the solves; the record's ``solves`` are its entries."""
+    ``log`` (default: a new one) records the solves; the record's ``solves`` are its entries.
+    ``scan_ipopt``: IPOPT caps of the solve from the start's own guess scan, which then runs
+    without the ocp layer's homotopy and mesh refinements (an exploration; default: uncapped,
+    with both)."""
     t0 = time.perf_counter()
     log = log if log is not None else SolveLog()
     hv = objective.hook_values()
@@ -201,7 +210,9 @@ def solve_start(problem, objective, free: Sequence[FreeVar], values, base_params
     if r is None or (not r.solved and fallback):
         used_fallback = base is not None
         r = log.solve(problem, "guess-scan fallback" if used_fallback else "from the guess scan",
-                      params, gv, hook_values=hv, use_atlas=FIT_USE_ATLAS)
+                      params, gv, hook_values=hv, use_atlas=FIT_USE_ATLAS,
+                      **({} if used_fallback or scan_ipopt is None
+                         else {"ipopt": scan_ipopt, "homotopy": False, "refinements": 0}))
         iters += r.iterations
         if not r.solved:
             reasons.append(f"{'guess-scan fallback' if used_fallback else 'from the guess scan'}: "
@@ -281,10 +292,26 @@ def run_multistart(problem, objective, free: Sequence[FreeVar], base_params: Par
         at = free_values(base, free)
         rows = [[at[f.label] for f in free]] + list(rows[:max(n_starts - 1, 0)])
     seed_of = _exploration_base(problem, best)
-    for row in rows:
+    # the given start values after a solved template start: their own trajectory first
+    own_first = base is None and bool(records) and records[0].status == Status.SOLVED
+    for j, row in enumerate(rows):
         i = len(records)
-        rec = solve_start(problem, objective, free, row, base_params, base=seed_of, fallback=fallback,
-                          index=i, gait_default=gait_default, best_objective=best_obj)
+        rec = None
+        if own_first and j == 0:
+            t0, log = time.perf_counter(), SolveLog()
+            rec = solve_start(problem, objective, free, row, base_params, index=i,
+                              gait_default=gait_default, log=log, scan_ipopt=OWN_START_IPOPT)
+            if rec.status != Status.SOLVED:
+                own = rec
+                rec = solve_start(problem, objective, free, row, base_params, base=seed_of,
+                                  fallback=fallback, index=i, gait_default=gait_default,
+                                  best_objective=best_obj, log=log)
+                rec.reason = f"{own.reason}; then {rec.reason}"
+                rec.iterations += own.iterations
+                rec.wall_s = time.perf_counter() - t0
+        if rec is None:
+            rec = solve_start(problem, objective, free, row, base_params, base=seed_of, fallback=fallback,
+                              index=i, gait_default=gait_default, best_objective=best_obj)
         records.append(rec)
         if progress is not None:
             progress(rec)
@@ -319,14 +346,15 @@ def polish_best(problem, objective, free: Sequence[FreeVar], base_params: Params
     rec = solve_start(problem, objective, free, [at[f.label] for f in free], base_params,
                       base=_exploration_base(problem, best.result), index=best.index,
                       gait_default=gait_default, best_objective=best.objective)
+    # the polish's solves belong to the best start's record whether or not they are kept
+    best.solves = list(best.solves) + list(rec.solves)
+    best.wall_s += time.perf_counter() - t0
+    best.iterations += rec.iterations
     if rec.status != Status.SOLVED or rec.objective >= POLISH_GAIN * best.objective:
         return
     best.reason = (f"{best.reason}; polished from its own solution (fresh multipliers): objective "
                    f"{best.objective:.4g} -> {rec.objective:.4g}; {rec.reason}")
     best.objective, best.values, best.result = rec.objective, rec.values, rec.result
-    best.iterations += rec.iterations
-    best.solves = list(best.solves) + list(rec.solves)
-    best.wall_s += time.perf_counter() - t0
 
 
 def _exploration_base(problem, best):

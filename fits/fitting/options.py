@@ -11,6 +11,7 @@ its result).  The IPOPT options of every kind of solve a fit makes are set here,
 :data:`CONTINUATION_STEP_IPOPT`  later continuation steps and their refinements
 :data:`CAREFUL_IPOPT`   every solve of the careful continuation
 :data:`SEEDED_START_IPOPT`  a start seeded from the best trajectory so far
+:data:`OWN_START_IPOPT`  the given start values from their own forward-simulation guess
 :func:`timeout_ipopt`   a cohort fit's per-solve wall-time limit (its timeout)
 ======================  =================================================================
 
@@ -53,7 +54,7 @@ _OPTION_NAMES = ("model", "free", "params", "apex_speed", "apex_speed_mps", "wei
 OPTION_NAMES = _OPTION_NAMES
 
 #: Defaults of a fit of a subject with GRF curves when neither the options nor the subject name a
-#: model (real walking; notes/estimate_findings.md A5 and "Real trials"): the tan COP law (its
+#: model (real walking, measured on the shared recordings): the tan COP law (its
 #: heel-to-toe transition curve) with a Duffing spring k_nl per leg (a spring that stiffens with
 #: compression turns omega2's single hump into the double hump of walking), free k, k_nl, d,
 #: n_gamma, td_angle per leg and the apex speed; the measured stance times, step lengths, walking
@@ -140,6 +141,13 @@ CAREFUL_IPOPT = {"tol": 1e-10, "mumps_pivot_order": 7}
 #: 50 regular ones cost 0.4 s at 12 intervals per phase).
 SEEDED_START_IPOPT = {"max_iter": 50, "max_cpu_time": 1.5}
 
+#: IPOPT caps of the given start values solved from their own forward-simulation guess (start 1
+#: after a solved template start: :mod:`.multistart`; no homotopy).  A cold start needs more
+#: iterations than a seeded one (77 on stroke_06, which it improves: objective 1.57 -> 1.14),
+#: but one that does not converge must not cost the fit's 15 s CPU cap and the homotopy
+#: (stroke_01 and _05 hit the cap uncapped: the 15-subject cohort took 151 s instead of 111 s).
+OWN_START_IPOPT = {"max_iter": 100, "max_cpu_time": 1.5}
+
 #: Slack (s) of IPOPT's per-solve wall-time limit over a cohort fit's whole timeout.
 TIMEOUT_WALL_SLACK_S = 0.0
 
@@ -153,11 +161,12 @@ def timeout_ipopt(timeout_s: float) -> dict[str, float]:
 def ipopt_layers(solve_options: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     """The merged IPOPT options of each kind of solve of a fit with these (resolved) solve
     options: ``fit`` (a solve without its own caps), ``continuation_jump``,
-    ``continuation_step``, ``careful``, ``seeded_start``."""
+    ``continuation_step``, ``careful``, ``seeded_start``, ``own_start``."""
     base = dict(solve_options.get("ipopt") or {})
     return {"fit": dict(base), "continuation_jump": {**base, **CONTINUATION_JUMP_IPOPT},
             "continuation_step": {**base, **CONTINUATION_STEP_IPOPT},
-            "careful": {**base, **CAREFUL_IPOPT}, "seeded_start": {**base, **SEEDED_START_IPOPT}}
+            "careful": {**base, **CAREFUL_IPOPT}, "seeded_start": {**base, **SEEDED_START_IPOPT},
+            "own_start": {**base, **OWN_START_IPOPT}}
 
 
 def solve_ipopt(problem: Any, override: Mapping[str, Any] | None) -> dict[str, Any]:

@@ -12,7 +12,7 @@ otherwise).  The profile interval is where the RE-SOLVED fits' objective rises b
 nonlinear model it is asymmetric where the Gauss-Newton one is not, and it needs no
 linearisation of the gait.  Each end is found from the Gauss-Newton end by the quadratic update
 t <- t_hat + (t - t_hat) sqrt(Delta_j / (P_j(t) - P_min)), until the rise is within
-:data:`PROFILE_RTOL` of Delta_j (each evaluation one fit from the template gait, 1 start).
+:data:`PROFILE_RTOL` of Delta_j (each evaluation one fit of :data:`PROFILE_STARTS` starts).
 """
 from __future__ import annotations
 
@@ -26,6 +26,12 @@ from slipfit.models.params import PARAM_SPECS
 #: Relative tolerance of an end's objective rise against Delta_j, and the evaluations per end.
 PROFILE_RTOL = 0.1
 PROFILE_MAX_EVALS = 4
+#: Starts of each refit: the template gait continued to the data, and the fitted values (the
+#: estimate next to the end) from their own forward-simulation guess (:mod:`.multistart`).  The
+#: template path alone can end on another branch of gaits: at the lower apex-speed end of a VBLA
+#: fit (k~ 21.9, rho 0.30) it ended at k~ 16.3, rho 0.37 with objective 0.33 instead of 2.7e-3,
+#: and the end search then shrank the interval to a hundredth of its width.
+PROFILE_STARTS = 2
 
 
 def _fixed_fit_options(res, label: str, value: float) -> dict[str, Any]:
@@ -47,7 +53,7 @@ def _fixed_fit_options(res, label: str, value: float) -> dict[str, Any]:
         "model": cfg.model, "weights": dict(cfg.weights), "targets": cfg.targets,
         "solve_options": cfg.solve_options, "walking_speed": cfg.walking_speed,
         "plausibility": cfg.plausibility.to_dict(), "stability": "off",
-        "identifiability": False, "uncertainty": False, "starts": 1, "seed": cfg.seed}
+        "identifiability": False, "uncertainty": False, "starts": PROFILE_STARTS, "seed": cfg.seed}
     if name == "apex_speed":
         opts["apex_speed"] = value
     else:
