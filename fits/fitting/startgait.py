@@ -20,12 +20,14 @@ simulation from them has nothing to offer IPOPT.  Instead:
    a mesh's discretisation error).  A step whose optimum the mesh cannot represent (the
    re-simulation falls or is far off) is tried again on a mesh twice as fine.  The result at
    s = 1 must pass the verification, on a mesh twice as fine if it missed on its own.
-3. If that fails from both templates (at the template speed and at the subject's), the
-   **careful continuation**: every step verified to the tolerances (refining the mesh inside the
-   step), uncapped, with the ocp layer's IPOPT settings
-   (:data:`~slipfit.fits.fitting.options.CAREFUL_IPOPT`).  Slower; the
-   fast path finds a solved start for all 15 stroke subjects, the careful one is what some
-   noise-free synthetic subjects need (a coarse-mesh optimum that is not the physical gait).
+3. If that fails, the **careful continuation**: every step verified to the tolerances (refining
+   the mesh inside the step), uncapped, with the ocp layer's IPOPT settings
+   (:data:`~slipfit.fits.fitting.options.CAREFUL_IPOPT`); first its jump from each template (at
+   the template speed and at the subject's), then the fast path from the subject's template,
+   then the careful steps (:func:`continuation_plan`).  Slower; the fast path finds a solved
+   start for 13 of the 15 stroke subjects, a careful jump for the other two; the careful steps
+   are what some noise-free synthetic subjects need (a coarse-mesh optimum that is not the
+   physical gait).
 """
 from __future__ import annotations
 
@@ -153,7 +155,8 @@ def blend_hook_values(h0: dict[str, Any], h1: dict[str, Any], s: float) -> dict[
 
 
 def continuation_solve(problem: GaitProblem, objective: FitObjective, template: GaitResult, *,
-                       careful: bool = False, log: SolveLog | None = None
+                       careful: bool = False, log: SolveLog | None = None,
+                       first_step: float = 1.0, jump_only: bool = False
                        ) -> tuple[GaitResult | None, str]:
     """Solve the fit NLP from ``template`` by target continuation (see the module docstring).
 
@@ -162,7 +165,9 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, template: 
     :data:`CONTINUATION_MAX_SOLVES` solves, steps down to :data:`CONTINUATION_MIN_STEP`.  Returns
     the solved result at s = 1 (or None) and a one-line report.  ``careful``: every step uncapped, with
     :data:`CAREFUL_IPOPT`, verified to the tolerances and refined where it misses them (slower;
-    the fallback when the fast path fails).  ``log`` records every solve with its IPOPT options."""
+    the fallback when the fast path fails).  ``log`` records every solve with its IPOPT options.
+    ``first_step``: the first step's size in s (1: the jump to the data); ``jump_only``: stop
+    after that first step if it fails (no halving)."""
     log = log if log is not None else SolveLog()
     params, gait_value = template.params, float(template.apex.vx)
     fixed = continued_fixed(problem, params)
@@ -175,7 +180,7 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, template: 
                     ipopt=CAREFUL_IPOPT if careful else None)
     if not cur.solved:
         return None, f"template gait as the fit's start: {cur.status}: {cur.message}"
-    s, step, n = 0.0, 1.0, 1
+    s, step, n = 0.0, float(first_step), 1
     while s < 1.0 and n < CONTINUATION_MAX_SOLVES:
         nxt = min(1.0, s + step)
         res, accepted, used = step_solve(problem, cur, blend_params(cur.params, fixed, nxt),
@@ -186,6 +191,8 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, template: 
             s, cur = nxt, res
             step = min(2 * step, 1.0)
         else:
+            if jump_only:
+                return None, f"{name}: the jump to the data failed: {res.status}: {res.message}"
             step = (nxt - s) / 2  # of the step tried (it may have been clipped at s = 1)
             if step < CONTINUATION_MIN_STEP:
                 return None, (f"{name} stalled at s = {s:.3g} (step {2 * step:.3g}): "
@@ -237,6 +244,21 @@ def _careful_step(problem: GaitProblem, cur: GaitResult, params: Params, va: flo
     return res, res.solved, 1
 
 
+def continuation_plan(speeds: Sequence[float]) -> list[tuple[str, float]]:
+    """The order of a fit's template continuations over the template apex ``speeds``:
+    ``("fast", va)``, ``("careful jump", va)`` (one careful solve from the template to the data)
+    or ``("careful steps", va)`` (the careful continuation after its failed jump: steps from
+    s = 0.5).  The fast path from the first template; where it fails, the careful jump from each
+    template before anything is ground out; then the fast path from the other templates; then
+    the careful steps.  Measured on the stroke cohort: the fast path from the first template
+    solves 13 of 15; stroke_04 and stroke_09 were solved by a careful jump (from the first and
+    the second template) after 2 and 3 failed continuations of 10-15 solves each (50 s and 73 s
+    of their 52 s and 88 s)."""
+    first, rest = list(speeds[:1]), list(speeds[1:])
+    return ([("fast", va) for va in first] + [("careful jump", va) for va in speeds]
+            + [("fast", va) for va in rest] + [("careful steps", va) for va in speeds])
+
+
 def first_start(problem: GaitProblem, objective: FitObjective, base: Params,
                 free_names: Sequence[str], gait_default: float, apex_free: bool,
                 log: SolveLog | None = None) -> tuple[GaitResult | None, Params, float, str]:
@@ -253,15 +275,16 @@ def first_start(problem: GaitProblem, objective: FitObjective, base: Params,
               if va > 0 and math.isfinite(va)]
     if len(speeds) == 2 and abs(speeds[0] - speeds[1]) < 1e-12:
         speeds = speeds[:1]
-    for careful in (False, True):
-        for va in speeds:
-            tmpl = template_gait(config, tp, va)
-            if tmpl is None:
-                if not careful:
-                    reports.append(f"no template gait at apex speed {va:.3g}")
-                continue
-            res, rep = continuation_solve(problem, objective, tmpl, careful=careful, log=log)
-            if res is not None:
-                return res, tp, va, rep
-            reports.append(rep)
+    for kind, va in continuation_plan(speeds):
+        tmpl = template_gait(config, tp, va)
+        if tmpl is None:
+            if kind == "fast":
+                reports.append(f"no template gait at apex speed {va:.3g}")
+            continue
+        res, rep = continuation_solve(problem, objective, tmpl, careful=kind != "fast", log=log,
+                                      jump_only=kind == "careful jump",
+                                      first_step=0.5 if kind == "careful steps" else 1.0)
+        if res is not None:
+            return res, tp, va, rep
+        reports.append(rep)
     return None, tp, gait_default, "; ".join(reports)
