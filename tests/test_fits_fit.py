@@ -220,7 +220,12 @@ def test_stroke_cohort_one_solution_per_subject():
         assert res.dof["overdetermined"] and res.dof["fixed_by_periodicity"] == ["apex_speed"]
         assert res.plausibility["checks"]
         tables[s.id] = res.errors()
-        td_err += [abs(v["error_pct"]) for v in res.law_errors()["theta_td"].values()]
+        le = res.law_errors()
+        td_err += [abs(v["error_pct"]) for v in le["theta_td"].values()]
+        # the angle law's td_angle is the touchdown angle: reported once, against the target
+        assert "td_angle" not in le and set(le["theta_td"]) == {"MP", "LP"}
+        for leg, v in le["theta_td"].items():
+            assert v["model"] == pytest.approx(res.params.get("td_angle", leg), rel=1e-6)
         six = res.err_sim()["errors"]
         assert len(six) == 6
         if max(six) > 20:
@@ -234,11 +239,7 @@ def test_stroke_cohort_one_solution_per_subject():
     assert float(np.median(td_err)) < 49.7
 
 
-@pytest.mark.parametrize("leg", ["MP", pytest.param("LP", marks=pytest.mark.xfail(strict=False, reason=(
-    "found 2026-12-22 on a new machine (scipy 1.17.1, numpy 2.4.6, casadi 3.8.2): fails the same "
-    "way on b9718cc, which passed CI at its landing; the fit's template continuation ends on "
-    "another periodic gait of the true parameters (apex speed 0.21 instead of 0.30, objective "
-    "0.15); open in issue 12's note")))])
+@pytest.mark.parametrize("leg", ["MP", "LP"])
 def test_curve_term_vanishes_at_the_truth_for_each_leg_of_an_asymmetric_gait(leg):
     """The NLP's GRF-curve mismatch of each leg, at the true parameters, against curves sampled
     from the SIMULATOR: ~0 (the second leg's stance lies wholly inside the stride; a stance
@@ -247,8 +248,12 @@ def test_curve_term_vanishes_at_the_truth_for_each_leg_of_an_asymmetric_gait(leg
     other = "LP" if leg == "MP" else "MP"
     w = {"spatiotemporal": 0.0, "stance_time": 0.0, f"grf.{other}.fy": 0.0, f"grf.{other}.fx": 0.0}
     subj = dict(subj, model={"cop": "omega2", "symmetric": False}, params=truth["params"].to_dict())
-    res = fit(subj, free=["apex_speed"], starts=1, weights=w, identifiability=False,
+    # two starts: the template (apex speed 0.35) continued to the data, then the given apex
+    # speed from its own guess; the parameters have two periodic gaits (apex speed 0.21 and the
+    # truth's 0.30) and the template path may end on either (it ends on 0.21 for LP here)
+    res = fit(subj, free=["apex_speed"], starts=2, weights=w, identifiability=False,
               apex_speed=truth["apex_speed"])
     assert res.solved, res.message
-    assert res.starts[0].objective < 1e-3
+    assert min(s.objective for s in res.starts if s.objective is not None) < 1e-3
+    assert res.best.apex.vx == pytest.approx(truth["apex_speed"], rel=1e-4)
     assert res.r2()[leg]["fy"] > 0.999

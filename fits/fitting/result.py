@@ -251,6 +251,14 @@ class FitResult:
                     if m is not None and d:
                         out.setdefault(name, {})[leg] = {"model": float(m), "subject": float(d),
                                                          "error_pct": 100 * (m - d) / d}
+        # a touchdown law whose angle is its parameter (not state-dependent): td_angle IS the
+        # touchdown angle, one entry per leg (the measured target's)
+        if not self.best.case.config.touchdown_law.state_dependent:
+            for leg in list((out.get("td_angle") or {})):
+                if leg in (out.get("theta_td") or {}):
+                    del out["td_angle"][leg]
+        if "td_angle" in out and not out["td_angle"]:
+            del out["td_angle"]
         return out
 
     def dof_summary(self) -> str | None:
