@@ -194,6 +194,25 @@ def test_timeout_is_recorded_and_refit_by_a_rerun(tmp_path):
     assert run4.fitted == [("walks", "kfit")]
 
 
+def test_a_rerun_refits_a_subject_whose_data_changed(tmp_path):
+    """Resume reuses a stored fit only for the same options AND the same subject data: a subject
+    whose target was edited is refitted (to its new value), the unchanged one is reused."""
+    subjects = [geyer_subject("same"), geyer_subject("edited")]
+    run = C.run_cohort(subjects, tmp_path, "kfit", variants=KFIT, starts=1, progress=False)
+    assert {d["status"] for d in run.docs.values()} == {"solved"}
+    old = read_json_strict(CohortStore(tmp_path).fit_path("edited", "kfit"))
+    edited = [geyer_subject("same"), geyer_subject("edited", 0.55)]
+    run2 = C.run_cohort(edited, tmp_path, "kfit", variants=KFIT, starts=1, progress=False)
+    assert run2.fitted == [("edited", "kfit")] and run2.skipped == [("same", "kfit")]
+    new = read_json_strict(CohortStore(tmp_path).fit_path("edited", "kfit"))
+    assert new["subject"]["targets"]["step_length"]["R"] == pytest.approx(0.55)
+    # the fit follows its data: the model's step length moved from the old target to the new
+    assert old["outputs_si"]["step_length"]["R"] == pytest.approx(0.514, rel=1e-3)
+    assert new["outputs_si"]["step_length"]["R"] == pytest.approx(0.55, rel=1e-3)
+    run3 = C.run_cohort(edited, tmp_path, "kfit", variants=KFIT, starts=1, progress=False)
+    assert run3.fitted == [] and len(run3.skipped) == 2
+
+
 @pytest.mark.parametrize("where", ["main", "thread"])
 def test_call_with_timeout_stops_python_work(where):
     def busy():

@@ -348,11 +348,13 @@ def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: 
 
 
 def _split_done(store: CohortStore, tasks: Sequence[FitTask]):
-    """(stored docs of the final pairs, tasks still to fit, keys skipped)."""
+    """(stored docs of the final pairs, tasks still to fit, keys skipped).  A stored fit is reused
+    only if it was made with the task's options AND of the task's subject data (an edited
+    subject file is refitted, never answered with the fit of its old data)."""
     docs: dict[tuple[str, str], dict[str, Any]] = {}
     pending, skipped = [], []
     for t in tasks:
-        doc = store.final_fit(t.subject_id, t.model_variant, t.options)
+        doc = store.final_fit(t.subject_id, t.model_variant, t.options, t.subject)
         if doc is not None:
             docs[t.key] = doc
             skipped.append(t.key)

@@ -254,19 +254,24 @@ class CohortStore:
         write_json_atomic(path, dict(doc))
         return path
 
-    def final_fit(self, subject_id: str, model: str,
-                  fit_options: Mapping[str, Any] | None = None) -> dict[str, Any] | None:
-        """The stored final fit of (subject, model), made with these fit options if given, or None."""
+    def final_fit(self, subject_id: str, model: str, fit_options: Mapping[str, Any] | None = None,
+                  subject: Mapping[str, Any] | None = None) -> dict[str, Any] | None:
+        """The stored final fit of (subject, model), made with these fit options and of this
+        subject's data (``Subject.to_dict()``) if given, or None (an edited subject is refitted)."""
         doc = self.read_fit(subject_id, model)
         if doc is None or doc.get("status") not in FINAL_STATUSES:
             return None
         if fit_options is not None and _normal(doc.get("fit_options")) != _normal(fit_options):
             return None
+        if subject is not None and _normal(doc.get("subject")) != _normal(subject):
+            return None
         return doc
 
-    def is_done(self, subject_id: str, model: str, fit_options: Mapping[str, Any] | None = None) -> bool:
-        """Whether a final fit of (subject, model) is stored, with these fit options if given."""
-        return self.final_fit(subject_id, model, fit_options) is not None
+    def is_done(self, subject_id: str, model: str, fit_options: Mapping[str, Any] | None = None,
+                subject: Mapping[str, Any] | None = None) -> bool:
+        """Whether a final fit of (subject, model) is stored, with these fit options and this
+        subject's data if given."""
+        return self.final_fit(subject_id, model, fit_options, subject) is not None
 
     def fits(self) -> list[dict[str, Any]]:
         """Every readable stored fit document (file name order)."""
@@ -319,9 +324,10 @@ class CohortStore:
         return out
 
 
-def _normal(obj: Any) -> Any:
-    """JSON-normalised copy (tuples to lists, keys to text) for comparing options."""
-    return json.loads(json.dumps(obj, sort_keys=True, default=str))
+def _normal(obj: Any) -> str:
+    """Canonical JSON text (sorted keys, tuples as lists, keys as text, NaN as NaN) for comparing
+    options and subject data."""
+    return json.dumps(obj, sort_keys=True, default=str)
 
 
 # ---------------------------------------------------------------------- reading a store
