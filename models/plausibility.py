@@ -4,7 +4,11 @@ Every range the package judges data or results by is a :class:`Range` here, with
 source of its numbers; nothing else in the package writes these numbers.  A value beyond a
 range's ``error`` limits is impossible for walking (or certainly a unit or sign mistake) and is
 refused as invalid input; beyond its ``warn`` limits it is unusual and is reported as a named
-warning (:class:`Finding` with a ``code``) in the result.
+warning (:class:`Finding` with a ``code``) in the result.  A range of a fitted gait also has
+``fit`` limits, tighter than its warnings: what a plausible fit respects, the defaults of the fit
+option ``plausibility`` (:mod:`slipfit.fits.fitting.plausibility`: margins on every fit, NLP
+constraints on request).  So one record says, for example, that a leg below 0.5 BW in its own
+single support is outside what a fit should accept and below 0.3 BW certainly unloaded.
 
 Checks
 ------
@@ -36,6 +40,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from .laws import FOOT_LENGTH as _LAW_FOOT_LENGTH
+from .laws import TOUCHDOWN_LAWS
 from .schema import InputError
 from .units import G
 
@@ -54,6 +59,9 @@ class Range:
         The limits (None: no limit on that side).
     source : str
         Where the numbers come from.
+    fit_below, fit_above : float or None
+        A fitted gait's plausibility bounds (the fit option ``plausibility``'s defaults), inside
+        the warning limits; None: no such bound.
     """
 
     name: str
@@ -63,6 +71,8 @@ class Range:
     warn_above: float | None
     error_above: float | None
     source: str
+    fit_below: float | None = None
+    fit_above: float | None = None
 
     def level(self, value: float) -> str | None:
         """``"error"``, ``"warning"`` or None for ``value``."""
@@ -427,20 +437,34 @@ OWN_STANCE_FY_BW = Range(
     "own_stance_fy", "BW", None, 0.3, None, None,
     "in its own single support a walking leg carries the body: the vertical force dips to "
     "0.6-0.8 BW at mid-stance (Winter 2009), never near 0; below 0.3 BW the leg is unloaded in "
-    "the stance it is meant to carry")
+    "the stance it is meant to carry.  A fit holds >= 0.5 BW: the mid-stance valley stays above "
+    "~0.6 BW up to fast walking and is shallower when slow; below 0.5 BW the COM is in near free "
+    "fall, ay < -g/2, in the one phase where a single leg must carry it",
+    fit_below=0.5)
 COP_TRAVEL_L0 = Range(
     "cop_travel", "l0", None, 0.0, FOOT_LENGTH, None,
     "the COP moves forwards from heel to toe (Perry & Burnfield 2010) and stays under the foot: "
-    "0 <= p(LO) - p(TD) <= a foot length (FOOT_LENGTH)")
+    "0 <= p(LO) - p(TD) <= a foot length (FOOT_LENGTH); a fit holds the same",
+    fit_below=0.0, fit_above=FOOT_LENGTH)
+#: The touchdown angle's plausible range of the angle touchdown law's record (laws.py).
+_TD_FIT = TOUCHDOWN_LAWS["angle"].plausible["td_angle"]
 TD_ANGLE_RAD = Range(
     "td_angle", "rad", None, math.radians(1.0), math.radians(25.0), None,
-    "the thesis bounds the touchdown angle to 1-20 deg from the vertical (SPEC section 5) and "
-    "Table 4.2 measures 0.04-0.30 rad (2-17 deg) in stroke survivors; Geyer et al. 2006's "
-    "walking gait lands at 21 deg (SPEC section 8): outside 1-25 deg no walker lands")
+    "the thesis bounds the touchdown angle to 1-20 deg from the vertical (SPEC section 5; a fit's "
+    "bounds, those of the angle touchdown law's record) and Table 4.2 measures 0.04-0.30 rad "
+    "(2-17 deg) in stroke survivors; Geyer et al. 2006's walking gait lands at 21 deg (SPEC "
+    "section 8): outside 1-25 deg no walker lands",
+    fit_below=_TD_FIT[0], fit_above=_TD_FIT[1])
 COM_EXCURSION_L0 = Range(
     "com_excursion", "l0", None, None, 0.15, None,
     "the COM rises and falls 4-5 cm in a walking stride (Perry & Burnfield 2010), about "
     "0.05 l0; above 0.15 l0 the model bounces as no walker does")
+COM_EXCURSION_M = Range(
+    "com_excursion_m", "m", None, None, None, None,
+    "2.7 cm at 0.7 m/s to 4.8 cm at 1.6 m/s (Orendurff et al. 2004, J Rehabil Res Dev 41(6A) "
+    "829-834); a fit holds <= 8 cm, which leaves room for stiff-legged and pathological gait and "
+    "rejects the 10-40 cm bounces of unloaded single supports (the warning is COM_EXCURSION_L0)",
+    fit_above=0.08)
 
 
 def _legs_text(values, fmt: str = ".3g", unit: str = "") -> str:

@@ -101,3 +101,28 @@ def test_subject_errors_are_raised_and_warnings_kept():
     s["targets"]["stance_time"] = {"MP": 1.5, "LP": 0.8}
     with pytest.raises(ValueError, match="single_support.MP = 2 s is not shorter than"):
         Subject.from_dict(s)
+
+
+def test_fit_limits_lie_inside_the_warning_limits_and_are_the_fit_defaults():
+    """One record per quantity, two levels: a fitted gait inside a range's fit limits never gets
+    that range's warning, and the fit option ``plausibility`` defaults to those limits."""
+    from slipfit.fits.fitting.plausibility import PlausibilityOptions
+    from slipfit.models.laws import TOUCHDOWN_LAWS
+
+    with_fit = [r for r in vars(pl).values() if isinstance(r, pl.Range)
+                and (r.fit_below is not None or r.fit_above is not None)]
+    assert {r.name for r in with_fit} >= {"own_stance_fy", "cop_travel", "td_angle", "com_excursion_m"}
+    for r in with_fit:
+        for v in (r.fit_below, r.fit_above):
+            if v is not None:
+                assert r.level(v) is None, (r.name, v)
+        if r.fit_below is not None and r.fit_above is not None:
+            assert r.fit_below < r.fit_above
+    d = PlausibilityOptions()
+    assert d.fy_single_support_min == pl.OWN_STANCE_FY_BW.fit_below
+    assert d.com_excursion_max_m == pl.COM_EXCURSION_M.fit_above
+    assert (pl.TD_ANGLE_RAD.fit_below, pl.TD_ANGLE_RAD.fit_above) == \
+        tuple(TOUCHDOWN_LAWS["angle"].plausible["td_angle"])
+    # a fitted gait's COM excursion at the fit bound, for any adult leg, is no bounce warning
+    for leg_m in (0.7, 0.9, 1.1):
+        assert pl.COM_EXCURSION_L0.level(pl.COM_EXCURSION_M.fit_above / leg_m) is None

@@ -5,8 +5,9 @@ physical bound the user can change through the fit option ``plausibility``) are 
 every fitted gait and reported with their margins (``FitResult.plausibility``); they are
 CONSTRAINTS of the fit NLP when the option asks for it (``plausibility=True`` or
 ``{"constrain": true, ...}``).  Not by default: with the constraints on, 5 of the 15 stroke
-subjects solve (the slow walkers' small measured angles need k~ in the hundreds, where the
-continuation stalls; notes/estimate_findings.md), and the thesis' 20 deg touchdown bound
+subjects solve (a leg loaded in its own single support at a measured touchdown angle theta needs
+k~ > Fy_min / (1 - cos theta_other): k~ 100-1250 for Table 4.2's slow walkers' 0.04-0.14 rad, where
+the continuation stalls), and the thesis' 20 deg touchdown bound
 excludes the common 20-21 deg human touchdown of brisk walking.  The checks:
 
 - **law parameter ranges** of the model's laws (:attr:`slipfit.models.laws.CopLaw.plausible`,
@@ -16,13 +17,13 @@ excludes the common 20-21 deg human touchdown of brisk walking.  The checks:
 - **COP displacement** p(LO) - p(TD) of each stance within [0, foot length]
   (:data:`slipfit.models.laws.FOOT_LENGTH` l0 by default, or ``foot_length_m``);
 - **loaded single support**: the vertical force of each leg at every node of its own single
-  support >= ``fy_single_support_min`` body weights (0.5 by default: the mid-stance valley of
-  human walking stays above ~0.6 BW up to fast walking and is shallower when slow; below 0.5 BW
-  the COM is in near free fall, ay < -g/2, in the one phase where a single leg must carry it);
-- **COM vertical excursion** max y - min y over the stride <= ``com_excursion_max_m`` (0.08 m:
-  2.7 cm at 0.7 m/s to 4.8 cm at 1.6 m/s in Orendurff et al. 2004, J Rehabil Res Dev 41(6A)
-  829-834; 8 cm leaves room for stiff-legged and pathological gait, and rejects the 10-40 cm
-  bounces of unloaded single supports);
+  support >= ``fy_single_support_min`` body weights (default: the ``fit_below`` of
+  :data:`slipfit.models.plausibility.OWN_STANCE_FY_BW`, 0.5 BW, with its reasons);
+- **COM vertical excursion** max y - min y over the stride <= ``com_excursion_max_m`` (default:
+  the ``fit_above`` of :data:`slipfit.models.plausibility.COM_EXCURSION_M`, 0.08 m);
+
+Every default number is a ``fit_*`` limit of a :class:`slipfit.models.plausibility.Range`, the
+record whose ``warn_*`` limits the quality warnings use: one record per quantity, two levels.
 - optionally ``td_tolerance`` (rad): each touchdown angle within that of the measured one (the
   subject's ``theta_td`` target), and ``cop_nodes``: the COP law record's node-wise conditions
   (:attr:`~slipfit.models.laws.CopLaw.plausibility`: never behind the heel, within a foot, moving
@@ -45,6 +46,7 @@ import casadi as ca
 import numpy as np
 
 from slipfit.models.laws import FOOT_LENGTH, Stance
+from slipfit.models.plausibility import COM_EXCURSION_M, COP_TRAVEL_L0, OWN_STANCE_FY_BW
 from slipfit.models.params import ModelConfig, Params
 
 #: How far a re-simulated value may lie outside its bound and still count as inside (the NLP
@@ -67,8 +69,8 @@ class PlausibilityOptions:
     cop_displacement: bool = True
     foot_length: float | None = None
     foot_length_m: float | None = None
-    fy_single_support_min: float | None = 0.5
-    com_excursion_max_m: float | None = 0.08
+    fy_single_support_min: float | None = OWN_STANCE_FY_BW.fit_below
+    com_excursion_max_m: float | None = COM_EXCURSION_M.fit_above
     td_tolerance: float | None = None
     cop_nodes: bool = False
 
@@ -193,8 +195,8 @@ class PlausibilityTerms:
         if options.cop_displacement and config.cop_law.plausibility:
             for leg in sym_legs:
                 terms.checks.append(Check(
-                    f"cop_displacement.{leg}", f"COP displacement of {leg} within [0, foot]", 0.0,
-                    foot, "l0", lambda s, l=leg: [s.spatiotemporal()["cop_displacement"][l]],
+                    f"cop_displacement.{leg}", f"COP displacement of {leg} within [0, foot]",
+                    COP_TRAVEL_L0.fit_below, foot, "l0", lambda s, l=leg: [s.spatiotemporal()["cop_displacement"][l]],
                     lambda g, p, l=leg: float(g.outputs()["cop_displacement"][l])))
         if options.fy_single_support_min is not None:
             for leg in sym_legs:
