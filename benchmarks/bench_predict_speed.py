@@ -47,16 +47,19 @@ from slipfit.fits.fitting.predict import predict  # noqa: E402
 from slipfit.fits.ingest import IngestWarning  # noqa: E402
 from slipfit.fits.ingest.pipeline import ingest  # noqa: E402
 
-VARIANTS = ("default", "vbla", "oracle")
+VARIANTS = ("default", "vbla", "vbla_raw", "oracle")
 
 
 def fit_options(variant: str, subject: dict) -> dict[str, Any]:
-    """Fit options of a variant: the real-walking defaults, or them with VBLA touchdown."""
-    if variant != "vbla":
+    """Fit options of a variant: the real-walking defaults, or them with VBLA touchdown
+    (``vbla_raw``: the un-normalised velocity of SPEC sec. 5, whose angle grows with the speed;
+    the normalised one follows only the velocity's direction)."""
+    if variant not in ("vbla", "vbla_raw"):
         return {}
     d = copy.deepcopy(REAL_WALKING_DEFAULTS)
     have = set(subject["targets"]) | {"speed"}
-    return {"model": {"cop": "tan", "touchdown": "vbla"}, "params": {**d["params"], "rho": 0.3},
+    model = {"cop": "tan", "touchdown": "vbla", "vbla_normalised": variant == "vbla"}
+    return {"model": model, "params": {**d["params"], "rho": 0.3},
             "free": ["rho" if f == "td_angle" else f for f in d["free"]],
             "targets": [t for t in d["targets"] if t in have], "weights": d["weights"]}
 
@@ -111,6 +114,7 @@ def run(shared: Path, variants: list[str], only: list[str] | None = None) -> dic
             if not res.solved:
                 rec.update(status="fit failed", message=res.message)
                 out["trials"].append(rec)
+                print(f"{c4} [{variant}] fit failed: {res.message[:300]}", flush=True)
                 continue
             kw = {}
             if variant == "oracle":
@@ -167,6 +171,9 @@ def markdown(result: dict[str, Any]) -> str:
     for v, s in result["summary"].items():
         by = "; ".join(f"{k} {x['median_abs_error_pct']:.1f} % (baseline {x['median_abs_baseline_error_pct']:.1f} %)"
                        for k, x in s["by_quantity"].items())
+        if not s["n"]:
+            lines.append(f"- {v}: speed reached in {s['reached']}/{s['trials']} trials; no value to compare")
+            continue
         lines.append(f"- {v}: speed reached in {s['reached']}/{s['trials']} trials; median |error| "
                      f"{s['median_abs_error_pct']:.1f} % (baseline {s['median_abs_baseline_error_pct']:.1f} %) "
                      f"over {s['n']} values of the reached trials; {by}")

@@ -202,6 +202,37 @@ def test_fixed_angle_keeps_the_angles_and_matches_the_walker():
                 _si(tr2["outputs"], name, leg_name), rel=1e-4)
 
 
+def test_a_speed_beyond_walking_stops_where_the_walking_gaits_end():
+    """Faster than the fitted legs can walk: the prediction is not solved, stops each continuation
+    at the end of walking (a single-support force at ~0 BW: the COM about to leave the ground)
+    instead of grinding out its solves, and says so.  The independent walker with the same legs
+    at the closest gait's apex confirms it: its vertical force in single support is ~0 there, and
+    it walks the reported speed."""
+    from slipfit.fits.fitting.predict import MAX_SOLVES, WALKING_END_FY_BW
+
+    case = {"model": {"cop": "fixed", "touchdown": "angle", "legs": ["R", "L"], "symmetric": True},
+            "params": {"k": 20.0, "td_angle": 0.35}, "apex_speed": 0.35,
+            "subject": {"mass_kg": 80.0, "leg_length_m": 1.0}}
+    fitd = slipfit.solve(case)
+    assert fitd["status"] == "solved", fitd["message"]
+    fitd["subject"] = case["subject"]
+    r = predict(fitd, walking_speed=1.6, intervals=False)        # the fit walks 1.16 m/s
+    assert r["status"] != "solved"
+    assert "1.6 m/s not reached" in r["message"] and "the walking gaits end" in r["message"]
+    tried = r["prediction"]["tried"]
+    assert tried and all("the walking gaits end" in t["why"] for t in tried)
+    assert all(len(t["continuation"]) < MAX_SOLVES for t in tried)
+    a, th = r["apex"], r["params"]["td_angle"]
+    th = th["R"] if isinstance(th, dict) else th
+    w = Walker({"R": Leg(k=20.0, td_angle=th), "L": Leg(k=20.0, td_angle=th)})
+    o = w.outputs({"leg": a["leg"], "dx": a["dx"], "y": a["y"], "vx": a["vx"], "th_td": th})
+    assert o["speed"] * math.sqrt(G) == pytest.approx(r["prediction"]["speed_reached_mps"], rel=1e-4)
+    for leg, g in o["grf"].items():
+        ds, ss = o["double_support"][leg], o["single_support"][leg]
+        single = (g["t"] >= ds) & (g["t"] <= ds + ss)
+        assert 0.0 <= float(g["fy"][single].min()) < WALKING_END_FY_BW, leg
+
+
 def test_touchdown_reference_is_checked(vbla_fit_dict):
     with pytest.raises(ValueError, match="touchdown_reference.X: not one of the legs"):
         predict(vbla_fit_dict, walking_speed=1.0, touchdown_reference={"X": 0.3})

@@ -46,6 +46,7 @@ from slipfit.models.units import G, Scale
 from slipfit.ocp.solve import GaitProblem, GaitResult
 
 from .options import CONTINUATION_JUMP_IPOPT, CONTINUATION_STEP_IPOPT, FIT_SOLVE_DEFAULTS
+from .plausibility import min_single_support_fy
 
 #: Relative tolerance of the walking speed reached (the NLP holds it as an equality to IPOPT's
 #: constraint tolerance; this only guards against a solve that returned without it).
@@ -80,6 +81,12 @@ PREDICT_IPOPT: dict[str, Any] = {"tol": 1e-10}
 #: from the fit of its fast trial stalled at 1.16 m/s on NLP gaits the re-simulation refuted (an
 #: earlier touchdown; then two equal maxima of y); with them it reaches 0.93 m/s.
 PREDICT_CHECKS: dict[str, Any] = {"touchdown_guard": True, "apex_ties": True}
+#: The end of the walking gaits: a continuation to a FASTER walk stops at its first failed step
+#: once its last accepted gait has a leg whose vertical force in its own single support is below
+#: this (body weights).  At 0 the COM leaves the ground (a flight phase: running); the fitted legs walk no
+#: faster on this branch, and halving the step again only grinds out solves (on 2014001_C4_05
+#: the closest gait to 2.19 m/s walked 1.96 m/s after 96 s of such solves).
+WALKING_END_FY_BW = 0.05
 #: Key of the walking-speed equality (NLP parameter, m-free non-dimensional speed).
 SPEED_KEY = "predict:speed"
 
@@ -301,6 +308,22 @@ def solve_at(problem: GaitProblem, objective: SpeedObjective, params: Params, wa
                          homotopy=False, ipopt=CONTINUATION_STEP_IPOPT if ipopt is None else ipopt)
 
 
+def walking_end(result: GaitResult) -> tuple[str, float] | None:
+    """(leg, force in BW) of the first leg whose vertical force in its own single support is below
+    :data:`WALKING_END_FY_BW` in ``result``'s re-simulated gait, or None."""
+    g = result.gait
+    if g is None or not g.ok:
+        return None
+    for leg in g.config.legs:
+        try:
+            fy = min_single_support_fy(g, leg)
+        except RuntimeError:
+            continue
+        if fy < WALKING_END_FY_BW:
+            return leg, fy
+    return None
+
+
 def continue_to(inp: FitInput, plan: Plan, params: Params, gait, v0: float, target: float,
                 reference: Mapping[tuple[str, str], float],
                 max_step: float | None = MAX_SPEED_STEP) -> Outcome:
@@ -311,8 +334,9 @@ def continue_to(inp: FitInput, plan: Plan, params: Params, gait, v0: float, targ
     whole way first; the first with
     the IPOPT caps :data:`CONTINUATION_JUMP_IPOPT`, the later :data:`CONTINUATION_STEP_IPOPT`),
     a failed step halved (at most :data:`MAX_HALVINGS` failures in a row, :data:`MAX_SOLVES`
-    solves in all), a step that succeeds doubled for the next (up to the largest; a jump only
-    until a step has failed)."""
+    solves in all; none after a failure once the last accepted gait is at the end of walking,
+    :func:`walking_end`), a step that succeeds doubled for the next (up to the largest; a jump
+    only until a step has failed)."""
     problem, obj = _problem(inp, plan)
     warm = problem.warm_point(gait, params)
     fitted = {key: float(inp.params.get(*key)) for key in plan.soft}
@@ -343,10 +367,19 @@ def continue_to(inp: FitInput, plan: Plan, params: Params, gait, v0: float, targ
             continue
         fails, failed = fails + 1, True
         why = f"{r.status}: {r.message}" if not r.solved else \
-            f"solved at walking speed {_speed(r):.6g} instead of {v:.6g}"
+            f"solved at walking speed {_speed(r):.6g} instead of {v:.6g} (non-dimensional)"
+        mps = inp.scale.factor("speed")
+        end = walking_end(best) if target > _speed(best) else None  # faster: towards running
+        if end is not None:
+            leg, fy = end
+            return Outcome(plan, problem, obj, best, _speed(best), False, steps,
+                           f"the walking gaits end: at walking speed {_speed(best) * mps:.4g} m/s "
+                           f"the vertical force of leg {leg} in its own single support is down to "
+                           f"{fy:.3g} BW (below {WALKING_END_FY_BW:g} BW the COM leaves the "
+                           f"ground), and the step to {v * mps:.4g} m/s failed: {why}")
         if fails > MAX_HALVINGS or len(steps) >= MAX_SOLVES:
             return Outcome(plan, problem, obj, best, _speed(best), False, steps,
-                           f"the step to walking speed {v:.4g} failed "
+                           f"the step to walking speed {v * mps:.4g} m/s failed "
                            + (f"({fails} failed steps in a row)" if fails > MAX_HALVINGS
                               else f"({MAX_SOLVES} solves)") + f": {why}")
         ds = (nxt - s) / 2
