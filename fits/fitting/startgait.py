@@ -53,6 +53,13 @@ TEMPLATE_APEX_SPEED = 0.35
 #: Continuation budget: solves per continuation, and the smallest step in s before it stalls.
 CONTINUATION_MAX_SOLVES = 20
 CONTINUATION_MIN_STEP = 1 / 32
+#: The fast continuation gives up after this many failed steps in a row (the careful jump is
+#: next, :func:`continuation_plan`).  A failed fast step costs its IPOPT caps and a retry on a
+#: finer mesh, 1-6 s at the stroke fits' size.  Measured on the stroke cohort (omega2, start 0):
+#: the 13 subjects the fast path solves never failed twice in a row (stroke_01: 3 single
+#: failures in 12 solves); stroke_04 and stroke_09, which a careful jump solves, failed 5 and 3
+#: times in a row at the end of 8 and 12 steps (20 s and 30 s).
+FAST_MAX_FAILS_IN_A_ROW = 2
 
 _TEMPLATES: dict[tuple, GaitResult | None] = {}
 
@@ -162,7 +169,8 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, template: 
 
     Starts at the template's parameters and apex speed (fixed parameters continued from their
     template values to the fit's: :func:`continued_fixed`); at most
-    :data:`CONTINUATION_MAX_SOLVES` solves, steps down to :data:`CONTINUATION_MIN_STEP`.  Returns
+    :data:`CONTINUATION_MAX_SOLVES` solves, steps down to :data:`CONTINUATION_MIN_STEP` (the fast
+    one: at most :data:`FAST_MAX_FAILS_IN_A_ROW` failed steps in a row).  Returns
     the solved result at s = 1 (or None) and a one-line report.  ``careful``: every step uncapped, with
     :data:`CAREFUL_IPOPT`, verified to the tolerances and refined where it misses them (slower;
     the fallback when the fast path fails).  ``log`` records every solve with its IPOPT options.
@@ -180,7 +188,7 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, template: 
                     ipopt=CAREFUL_IPOPT if careful else None)
     if not cur.solved:
         return None, f"template gait as the fit's start: {cur.status}: {cur.message}"
-    s, step, n = 0.0, float(first_step), 1
+    s, step, n, fails = 0.0, float(first_step), 1, 0
     while s < 1.0 and n < CONTINUATION_MAX_SOLVES:
         nxt = min(1.0, s + step)
         res, accepted, used = step_solve(problem, cur, blend_params(cur.params, fixed, nxt),
@@ -188,11 +196,15 @@ def continuation_solve(problem: GaitProblem, objective: FitObjective, template: 
                                          blend_hook_values(h0, h1, nxt), first=n == 1, log=log)
         n += used
         if accepted:
-            s, cur = nxt, res
+            s, cur, fails = nxt, res, 0
             step = min(2 * step, 1.0)
         else:
+            fails += 1
             if jump_only:
                 return None, f"{name}: the jump to the data failed: {res.status}: {res.message}"
+            if not careful and fails >= FAST_MAX_FAILS_IN_A_ROW:
+                return None, (f"{name}: {fails} failed steps in a row at s = {s:.3g}: "
+                              f"{res.status}: {res.message}")
             step = (nxt - s) / 2  # of the step tried (it may have been clipped at s = 1)
             if step < CONTINUATION_MIN_STEP:
                 return None, (f"{name} stalled at s = {s:.3g} (step {2 * step:.3g}): "
