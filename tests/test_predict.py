@@ -177,16 +177,24 @@ def test_asymmetric_moving_cop_adapts_the_touchdown_angles():
             assert r["outputs_si"][name][leg] == pytest.approx(_si(o, name, leg, l0), rel=1e-4)
 
 
-def test_fixed_angle_keeps_the_angles_and_matches_the_walker():
-    """A symmetric fixed-pivot gait with a fixed touchdown angle (a solved CASE as the FIT):
-    the apex speed alone reaches the speed, the angle kept; the independent walker with the same
-    legs at the apex speed it finds walks the predicted gait."""
+@pytest.fixture
+def fixed_angle_fit() -> dict:
+    """A solved symmetric fixed-pivot CASE with a fixed touchdown angle (k~ 20, 0.35 rad, apex
+    speed 0.35; 80 kg, l0 1 m) as the FIT (it walks 1.16 m/s)."""
     case = {"model": {"cop": "fixed", "touchdown": "angle", "legs": ["R", "L"], "symmetric": True},
             "params": {"k": 20.0, "td_angle": 0.35}, "apex_speed": 0.35,
             "subject": {"mass_kg": 80.0, "leg_length_m": 1.0}}
     fitd = slipfit.solve(case)
     assert fitd["status"] == "solved", fitd["message"]
     fitd["subject"] = case["subject"]
+    return fitd
+
+
+def test_fixed_angle_keeps_the_angles_and_matches_the_walker(fixed_angle_fit):
+    """A symmetric fixed-pivot gait with a fixed touchdown angle (a solved CASE as the FIT):
+    the apex speed alone reaches the speed, the angle kept; the independent walker with the same
+    legs at the apex speed it finds walks the predicted gait."""
+    fitd = fixed_angle_fit
     leg = Leg(k=20.0, td_angle=0.35)
     subj2, tr2 = subject({"R": leg, "L": leg}, "R", vx=0.32, guess=(0.0, 0.96), grf=False)
     assert abs(tr2["apex"]["dx"]) < 1e-9 and tr2["speed"] > 0.3  # the walking gait
@@ -202,7 +210,7 @@ def test_fixed_angle_keeps_the_angles_and_matches_the_walker():
                 _si(tr2["outputs"], name, leg_name), rel=1e-4)
 
 
-def test_a_speed_beyond_walking_stops_where_the_walking_gaits_end():
+def test_a_speed_beyond_walking_stops_where_the_walking_gaits_end(fixed_angle_fit):
     """Faster than the fitted legs can walk: the prediction is not solved, stops each continuation
     at the end of walking (a single-support force at ~0 BW: the COM about to leave the ground)
     instead of grinding out its solves, and says so.  The independent walker with the same legs
@@ -210,12 +218,7 @@ def test_a_speed_beyond_walking_stops_where_the_walking_gaits_end():
     it walks the reported speed."""
     from slipfit.fits.fitting.predict import MAX_SOLVES, WALKING_END_FY_BW
 
-    case = {"model": {"cop": "fixed", "touchdown": "angle", "legs": ["R", "L"], "symmetric": True},
-            "params": {"k": 20.0, "td_angle": 0.35}, "apex_speed": 0.35,
-            "subject": {"mass_kg": 80.0, "leg_length_m": 1.0}}
-    fitd = slipfit.solve(case)
-    assert fitd["status"] == "solved", fitd["message"]
-    fitd["subject"] = case["subject"]
+    fitd = fixed_angle_fit
     r = predict(fitd, walking_speed=1.6, intervals=False)        # the fit walks 1.16 m/s
     assert r["status"] != "solved"
     assert "1.6 m/s not reached" in r["message"] and "the walking gaits end" in r["message"]
