@@ -79,38 +79,37 @@ class FitTask:
     #: What the task's document describes (its unit in the progress bar).
     unit = "fit"
 
-    def run(self, options: Mapping[str, Any]) -> dict[str, Any]:
-        """The fit's document (``FitResult.to_dict()``) with ``options`` (the task's, with the
-        timeout's IPOPT option)."""
+    def run(self, subject: Subject, options: Mapping[str, Any]) -> dict[str, Any]:
+        """The fit's document (``FitResult.to_dict()``) of ``subject`` (the task's, parsed) with
+        ``options`` (the task's, with the timeout's IPOPT option)."""
         from ..fitting.fit import fit
 
-        return fit(Subject.from_dict(self.subject), **options).to_dict()
+        return fit(subject, **options).to_dict()
 
 
 @dataclass
 class PredictTask(FitTask):
     """One prediction of a batch: a stored solved fit walking at another trial's speed
     (:func:`slipfit.fits.fitting.predict.predict`), stored as ``(subject, model_variant)`` of the
-    predicted trial (``subject`` is that trial's dict; ``options`` name the fit and the speed, so
-    that a rerun redoes a prediction whose fit changed).
+    predicted trial (``subject`` is that trial's dict; ``options`` name the fit and the walking
+    speed ``walking_speed_mps`` (m/s, the predicted trial's measured speed), so that a rerun
+    redoes a prediction whose fit changed).
 
     Parameters
     ----------
     fit : dict
         The stored fit document the prediction starts from.
-    walking_speed_mps : float
-        The walking speed to predict at, m/s (the predicted trial's measured speed).
     """
 
     fit: dict[str, Any] = field(default_factory=dict)
-    walking_speed_mps: float = 0.0
     unit = "prediction"
 
-    def run(self, options: Mapping[str, Any]) -> dict[str, Any]:
+    def run(self, subject: Subject, options: Mapping[str, Any]) -> dict[str, Any]:
         """The RESULT of the prediction (SPEC sec. 9), without intervals."""
         from ..fitting.predict import predict
 
-        return predict(self.fit, walking_speed=self.walking_speed_mps, intervals=False)
+        return predict(self.fit, walking_speed=float(self.options["walking_speed_mps"]),
+                       intervals=False)
 
 
 # ---------------------------------------------------------------------- one fit
@@ -246,7 +245,7 @@ def run_one(task: FitTask) -> dict[str, Any]:
     options = fit_options_with_timeout(task.options, task.timeout_s)
     kind = "none"
     try:
-        res, kind = call_with_timeout(lambda: task.run(options), task.timeout_s)
+        res, kind = call_with_timeout(lambda: task.run(subject, options), task.timeout_s)
         doc = dict(res)
         for name, value in _empty_doc(time.perf_counter() - t0).items():  # a RESULT has fewer fields
             doc.setdefault(name, value)

@@ -50,11 +50,12 @@ CV_FILES = {CV_TARGETS: ("cv.csv", "cv_summary.json"),
             CV_TRIALS: ("cv_trials.csv", "cv_trials_summary.json")}
 #: Separator of a CV task's model variant: ``"<variant>/cv:<held-out label>"``.
 CV_TAG = "/cv:"
-#: The no-model baseline of a per-leg value: the other leg's measured value.
+#: The no-model baselines: a per-leg value's other leg, a trial's other trial (:mod:`.cv_trials`).
 OTHER_LEG = "other_leg"
+OTHER_TRIAL = "other_trial"
 #: What each no-model baseline is (the summary's ``baseline_what``, the report's row label).
 BASELINES = {OTHER_LEG: "the other leg's measured value (per-leg values)",
-             "other_trial": "the same participant's other trial's measured value"}
+             OTHER_TRIAL: "the same participant's other trial's measured value"}
 #: Target name of the walking speed in a fit's target set (per gait, no leg).
 SPEED = "speed"
 #: ``cv.csv`` columns, in order.
@@ -166,19 +167,16 @@ def without_datum(subject: Subject, name: str, leg: str | None) -> Subject:
 
 def cv_tasks(subjects: Sequence[Subject], models: Sequence[str], *, starts: int = 8, seed: int = 0,
              timeout_s: float | None = None, solve_options: Mapping[str, Any] | None = None,
-             variants: Mapping[str, Mapping[str, Any]] | None = None,
-             mode: str = CV_TARGETS) -> list[FitTask]:
-    """The CV tasks of a batch: for each variant, subject and held-out value (:func:`held_out_keys`
+             variants: Mapping[str, Mapping[str, Any]] | None = None) -> list[FitTask]:
+    """The leave-one-target-out fits of a batch (leave-one-trial-out adds predictions instead,
+    :mod:`.cv_trials`): for each variant, subject and held-out value (:func:`held_out_keys`
     of the ordinary fit's options), a fit of :func:`without_datum` with the variant's options for
     that reduced subject (same multistart seed as the ordinary fit; no identifiability; a walking
     speed equality becomes ``"off"`` when the speed is the held-out value).  ValueError naming the
     subject, variant and value when a reduced subject cannot be fitted."""
     from ..fitting.options import resolve_config
 
-    check_cv_mode(mode)
     out: list[FitTask] = []
-    if mode != CV_TARGETS:   # leave-one-trial-out adds predictions, not fits (.cv_trials)
-        return out
     for variant in models:
         for s in subjects:
             base = subject_options(s, variant, starts=starts, seed=seed, identifiability=False,

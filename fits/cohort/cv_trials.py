@@ -35,12 +35,10 @@ from slipfit.models.status import Status
 
 from ..subjects.subject import Subject
 from .batch import PredictTask
-from .cv import (CV_COLUMNS, CV_TAG, CV_TRIALS, OTHER_LEG, cv_summary, error_pct, model_value,
-                 measured_value, write_cv_files)
+from .cv import (CV_COLUMNS, CV_TAG, CV_TRIALS, OTHER_LEG, OTHER_TRIAL, cv_summary, error_pct,
+                 measured_value, model_value, write_cv_files)
 from .store import CohortStore
 
-#: The no-model baseline: the other trial's measured value.
-OTHER_TRIAL = "other_trial"
 #: Prefix of the held-out label of a prediction's model variant (after :data:`CV_TAG`).
 TRIAL_PREFIX = "trial:"
 #: The predicted trial's measured values compared, where it has them (the walking speed is
@@ -107,7 +105,7 @@ def predict_tasks(pairs: Sequence[tuple[Subject, Subject]], variants: Sequence[s
                     "walking_speed_mps": v}
             out.append(PredictTask(b.to_dict(), trial_variant(variant, a.id), opts,
                                    None if timeout_s is None else float(timeout_s),
-                                   fit=dict(doc), walking_speed_mps=v))
+                                   fit=dict(doc)))
     return out
 
 

@@ -30,7 +30,7 @@ from slipfit.models.status import Status
 
 from ..subjects.subject import Subject
 from .batch import FitTask, run_tasks
-from .cv import CV_TRIALS, check_cv_mode, cv_tasks, write_cv
+from .cv import CV_TARGETS, CV_TRIALS, check_cv_mode, cv_tasks, write_cv
 from .cv_trials import predict_tasks, trial_pairs, write_cv_trials
 from .store import CohortStore, fit_row, now_iso
 from .summary import write_summary
@@ -294,8 +294,9 @@ def run_cohort(source: str | Path | Sequence[Subject | Mapping[str, Any]], out: 
     subjects, desc = load_subjects(source, subject_ids)
     tasks = build_tasks(subjects, names, starts=starts, seed=seed, timeout_s=timeout_s,
                         identifiability=identifiability, solve_options=solve_options, variants=table)
-    extra = [] if cv is None else cv_tasks(subjects, names, starts=starts, seed=seed, timeout_s=timeout_s,
-                                           solve_options=solve_options, variants=table, mode=cv)
+    extra = [] if cv != CV_TARGETS else cv_tasks(subjects, names, starts=starts, seed=seed,
+                                                 timeout_s=timeout_s, solve_options=solve_options,
+                                                 variants=table)
     tasks += extra
     store = CohortStore(out)
     batch = {"starts": starts, "seed": seed, "timeout_s": timeout_s, "identifiability": identifiability,

@@ -11,6 +11,7 @@ import pandas as pd
 from slipfit.models.simulate import Gait
 from slipfit.models.simulate import event_mismatch as gait_event_mismatch
 
+from ..cohort.cv import BASELINES, CV_TARGETS, OTHER_LEG
 from ..cohort.store import StoredFit
 from ..fitting.metrics import SPATIOTEMPORAL_OUTPUTS, median_and_share
 
@@ -186,9 +187,9 @@ def cv_lead_table(cv_summary: Mapping[str, Any]) -> pd.DataFrame:
     thesis' Err_sim (Table 4.5/4.6), each as median |error| (%), share below 10 % and n solved /
     attempted (a CV fit or prediction not solved is a miss, counted)."""
     rows = []
-    mode = cv_summary.get("mode", "leave-one-target-out")
-    baseline = cv_summary.get("baseline", "other_leg")
-    what = cv_summary.get("baseline_what", "the other leg's measured value (per-leg values)")
+    mode = cv_summary.get("mode", CV_TARGETS)
+    baseline = cv_summary.get("baseline", OTHER_LEG)
+    what = cv_summary.get("baseline_what", BASELINES[baseline])
     for variant, v in (cv_summary.get("variants") or {}).items():
         for label, part, subset in _CV_ROWS:
             s = (v.get(subset) or {}).get(part or baseline) or {}
