@@ -37,8 +37,9 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from . import diskcache
 from .dynamics import PhaseModel, phase_model
-from .laws import COP_LAWS, TOUCHDOWN_LAWS
+from .laws import BUILTIN_COP_LAWS, BUILTIN_TOUCHDOWN_LAWS, COP_LAWS, TOUCHDOWN_LAWS
 
 CHUNK = 32
 """Steps per chunk (one CasADi call)."""
@@ -275,11 +276,57 @@ def _step_symbols(cop_law: str, n_stance: int, td_law: str | None, normalised: b
     return _StepSymbols(nd, na, nc, xs, zs, cs, qs, ne, ev_fun, rk_step, hs, rtol, atol, pm)
 
 
+#: Version of the stored phase Functions' format (part of their cache key).
+CACHE_FORMAT = 1
+
+
+def _storable(cop_law: str, td_law: str | None) -> bool:
+    """Whether the phase Functions of these laws may be stored on disk: the laws are the very
+    records slipfit ships (a user's law, or one registered under a built-in's name, is not: the
+    key names the laws, not their equations)."""
+    builtin = BUILTIN_COP_LAWS.get(cop_law)
+    return (builtin is not None and COP_LAWS.get(cop_law) is builtin
+            and (td_law is None or (BUILTIN_TOUCHDOWN_LAWS.get(td_law) is not None
+                                    and TOUCHDOWN_LAWS.get(td_law) is BUILTIN_TOUCHDOWN_LAWS[td_law])))
+
+
 @lru_cache(maxsize=None)
 def rk_functions(cop_law: str, n_stance: int, td_law: str | None, normalised: bool = True,
                  newton_it: int = NEWTON_IT, chunk: int = CHUNK) -> RKFunctions:
-    """Build (once, cached) the :class:`RKFunctions` of a phase (``td_law`` None: no
-    touchdown event, e.g. double support)."""
+    """The :class:`RKFunctions` of a phase (``td_law`` None: no touchdown event, e.g. double
+    support): once per process, and for slipfit's own laws read from the ``sim/`` entries of
+    the disk cache (:mod:`slipfit.models.diskcache`) when a process has built them before
+    (deriving them takes 0.05-0.15 s, reading them 0.005-0.01 s)."""
+    if td_law is not None and td_law not in TOUCHDOWN_LAWS:
+        raise ValueError(f"unknown touchdown law {td_law!r}")
+    args = (cop_law, n_stance, td_law, bool(normalised), int(newton_it), int(chunk))
+    if not _storable(cop_law, td_law):
+        return _build_rk_functions(*args)
+    built: list[RKFunctions] = []
+
+    def build() -> tuple[list[ca.Function], dict[str, int]]:
+        f = _build_rk_functions(*args)
+        built.append(f)
+        return [f.chunk, f.dense], {"nd": f.nd, "na": f.na, "ne": f.ne, "nc": f.nc}
+
+    key = {"kind": "rk_functions", "format": CACHE_FORMAT, "casadi": ca.__version__,
+           "source": diskcache.source_fingerprint("models"), "cop_law": cop_law,
+           "n_stance": n_stance, "td_law": td_law, "normalised": bool(normalised),
+           "newton_it": int(newton_it), "chunk": int(chunk)}
+    functions, meta, _ = diskcache.cached_functions("sim", key, build)
+    if built:
+        return built[0]
+    try:
+        chunk_f, dense = functions
+        return RKFunctions(cop_law, n_stance, int(meta["nd"]), int(meta["na"]), int(meta["ne"]),
+                           int(meta["nc"]), chunk_f, dense)
+    except (ValueError, KeyError, TypeError):  # an entry that does not fit: derive them
+        return _build_rk_functions(*args)
+
+
+def _build_rk_functions(cop_law: str, n_stance: int, td_law: str | None, normalised: bool,
+                        newton_it: int, chunk: int) -> RKFunctions:
+    """Derive the :class:`RKFunctions` of a phase (see :func:`rk_functions`)."""
     sy = _step_symbols(cop_law, n_stance, td_law, normalised, newton_it)
     nd, na, nc, ne, pm = sy.nd, sy.na, sy.nc, sy.ne, sy.pm
     xs, zs, cs, qs, ev_fun = sy.xs, sy.zs, sy.cs, sy.qs, sy.ev_fun

@@ -587,9 +587,10 @@ class _Simulator:
     """One run of :func:`simulate` (see there)."""
 
     def __init__(self, config: ModelConfig, params: Params, rtol: float, atol: float,
-                 max_time: float, method: str = "rk") -> None:
+                 max_time: float, method: str = "rk", check_recording: bool = True) -> None:
         self.cfg, self.par = config, params
         self.method = method
+        self.check_recording = check_recording
         self._integs: list[PhaseIntegrator] = []
         k_max = max(params.get("k", leg) + abs(params.get("k_nl", leg)) for leg in config.legs)
         self._h = min(integrate.H_MAX, 0.1 / math.sqrt(max(k_max, 1.0)))
@@ -673,8 +674,9 @@ class _Simulator:
     def _record_rk(self, kind: str, stances: list[_Stance], step: int,
                    sol: integrate.PhaseResult, ev: PhaseEvaluator) -> Phase:
         """The phase of an ``rk`` run.  Its samples (a uniform grid plus the solver steps, one
-        dense call) are computed when first used, except under an algebraic COP law, where they
-        are computed now: the law's residual on them is part of the check that the gait walks."""
+        dense call) are computed when first used, except under an algebraic COP law with
+        ``check_recording``, where they are computed now: the law's residual on them is part of
+        the check that the gait walks."""
         integ = sol.integ
         T, X, Z = sol.t, sol.y, sol.z
         alg, where = self.alg, ev.where
@@ -703,7 +705,7 @@ class _Simulator:
                            theta_td={s.leg: s.theta_td for s in stances}, _sol=None, _ev=ev,
                            _dense=_RKDense(integ, T, X, Z), _fill=fill,
                            _span=(float(T[0]), float(T[-1])))
-        if alg:
+        if alg and self.check_recording:
             ph.t  # noqa: B018 - recorded now (see the docstring)
         self.phases.append(ph)
         return ph
@@ -896,7 +898,7 @@ class _Simulator:
 
 def simulate(config: ModelConfig, params: Params, apex: ApexState, steps: int = 2, *,
              rtol: float = 1e-11, atol: float = 1e-12, max_time: float = 50.0,
-             method: str = "rk") -> Gait:
+             method: str = "rk", check_recording: bool = True) -> Gait:
     """Simulate ``steps`` steps of the gait from an apex (SPEC section 3).
 
     Parameters
@@ -922,6 +924,15 @@ def simulate(config: ModelConfig, params: Params, apex: ApexState, steps: int = 
         ``rk`` (default): chunks of fixed-size DOP853-tableau steps, each chunk one CasADi call
         (:mod:`slipfit.models.integrate`), 10-30x faster.  ``dop853``: scipy ``solve_ivp``
         with Python event functions (the reference; an independent cross-check).
+    check_recording : bool
+        ``rk`` under an algebraic COP law (tan, omega2): whether the law's residual on the
+        recorded trajectory (:data:`N_UNIFORM` samples per phase plus the solver's steps, each
+        one Runge-Kutta step from the last accepted one) is part of ``ok`` (default; the
+        verification of a solve).  False: only the integrator's own checks (every stage of every
+        accepted step) decide, and the recording is computed when first used, where an
+        unsolved law raises :class:`~slipfit.models.integrate.SimulationFailure` -- for initial
+        guesses, which sample the trajectory at their own times (8-20 % of a solve under an
+        algebraic law, measured on the built-in cases).
 
     Returns
     -------
@@ -941,7 +952,7 @@ def simulate(config: ModelConfig, params: Params, apex: ApexState, steps: int = 
         raise ValueError(f"params legs {params.legs} differ from model legs {config.legs}")
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not one of {METHODS}")
-    sim = _Simulator(config, params, rtol, atol, max_time, method)
+    sim = _Simulator(config, params, rtol, atol, max_time, method, check_recording)
     t0 = time.perf_counter()
     status, ok, msg = "ok", True, ""
     try:

@@ -24,7 +24,7 @@ The first leg is the apex leg of the stored gait (the case's ``apex.leg`` or fir
 used).  The package's own files are in ``slipfit/ocp/atlas_data`` (built by
 ``tools/build_atlas.py`` from the built-in laws); a user's own gaits are read from
 ``$SLIPFIT_ATLAS_DIR`` (or the ``atlas`` folder of slipfit's cache folder,
-:func:`slipfit.ocp.nlpcache.cache_root`) and added with
+:func:`slipfit.models.diskcache.cache_root`) and added with
 :func:`add_results`.  Non-dimensional units throughout (SPEC section 1).
 """
 from __future__ import annotations
@@ -47,7 +47,7 @@ from slipfit.models.params import PARAM_SPECS, ModelConfig, Params
 from slipfit.models.paramspec import SPRING_PARAMS
 from slipfit.models.simulate import apex_energy_vx
 
-from .nlpcache import OFF_VALUES, cache_root
+from slipfit.models.diskcache import OFF_VALUES, cache_root
 
 PACKAGE_DIR = Path(__file__).with_name("atlas_data")
 #: The environment variable naming the user's atlas folder (``off``: none).
@@ -72,7 +72,7 @@ def law_names(config: ModelConfig) -> tuple[str, ...]:
 
 def user_dir() -> Path | None:
     """The user's own atlas folder (may not exist): ``$SLIPFIT_ATLAS_DIR``, else the ``atlas``
-    folder of slipfit's cache (:func:`slipfit.ocp.nlpcache.cache_root`); None when turned off."""
+    folder of slipfit's cache (:func:`slipfit.models.diskcache.cache_root`); None when turned off."""
     env = os.environ.get(ENV_VAR, "").strip()
     if env:
         return None if env.lower() in OFF_VALUES else Path(env).expanduser()

@@ -15,11 +15,13 @@ and slipfit versions, and of a fingerprint of the source of :mod:`slipfit.models
 and NLPs of laws defined outside slipfit (a user's law under a registered name could change
 between processes) are never stored.
 
-Folder (its ``nlp/`` subfolder): ``$SLIPFIT_CACHE_DIR``, else ``$XDG_CACHE_HOME/slipfit``, else
-``~/.cache/slipfit``; ``SLIPFIT_CACHE_DIR=off`` disables the cache.  A folder that cannot be written, or a corrupt or
+Folder: the ``nlp/`` subfolder of slipfit's cache folder (:func:`slipfit.models.diskcache.cache_root`:
+``$SLIPFIT_CACHE_DIR``, else ``$XDG_CACHE_HOME/slipfit``, else ``~/.cache/slipfit``;
+``SLIPFIT_CACHE_DIR=off`` disables the cache); entries are stored and read by
+:mod:`slipfit.models.diskcache`.  A folder that cannot be written, or a corrupt or
 incompatible entry, is never an error: the NLP is built, and :func:`cached_nlp` records why the
 cache was not used (``nlp.cache_note``, which the solve adds to the result's notes).  Above
-:data:`MAX_BYTES` the least recently used entries are removed when one is stored; the folder can
+:data:`slipfit.models.diskcache.MAX_BYTES` the least recently used entries are removed when one is stored; the folder can
 be deleted at any time.
 
 Compiled entries (``SLIPFIT_CACHE_COMPILE=1``, opt-in): the C code of the functions IPOPT
@@ -30,73 +32,40 @@ which is why it is not the default; no compiler, or a failing one, is a note, ne
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
-from functools import lru_cache
 from pathlib import Path
 from typing import Any, Callable
 
 import casadi as ca
 
+from slipfit.models.diskcache import CacheMiss, cache_subdir, entry_paths, load, prune, save  # noqa: F401
+from slipfit.models.diskcache import sha256 as _sha256
+from slipfit.models.diskcache import source_fingerprint as _fingerprint
 from slipfit.models.jsonio import write_atomic
 from slipfit.models.laws import BUILTIN_COP_LAWS, BUILTIN_TOUCHDOWN_LAWS
 
 #: Version of the entry format (part of the key).
 FORMAT = 1
 
-#: Size of the cache folder above which the least recently used entries are removed (bytes;
-#: an entry of builtin:geyer_2006 on its automatic mesh is 1 MB, 3 MB with its library).
-MAX_BYTES = 512 * 2**20
-
-#: Values of ``SLIPFIT_CACHE_DIR`` that disable the cache.
-OFF_VALUES = ("off", "none", "no", "false", "0")
-
-ENV_VAR = "SLIPFIT_CACHE_DIR"
-
 #: ``SLIPFIT_CACHE_COMPILE=1``: also compile a stored NLP's functions with the C compiler
 #: (``$CC``, else ``cc``/``gcc``), once, when the entry is stored or first loaded.
 COMPILE_VAR = "SLIPFIT_CACHE_COMPILE"
 
 
-def cache_root() -> Path | None:
-    """slipfit's cache folder (``$SLIPFIT_CACHE_DIR``, else ``$XDG_CACHE_HOME/slipfit``, else
-    ``~/.cache/slipfit``), or None when disabled.  Its ``nlp/`` holds this cache, its ``atlas/``
-    the user's atlas gaits (:mod:`slipfit.ocp.atlas`)."""
-    env = os.environ.get(ENV_VAR, "").strip()
-    if env:
-        return None if env.lower() in OFF_VALUES else Path(env).expanduser()
-    xdg = os.environ.get("XDG_CACHE_HOME", "").strip()
-    try:
-        base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
-    except RuntimeError:  # no home folder to be found: no cache
-        return None
-    return base / "slipfit"
-
-
 def cache_dir() -> Path | None:
     """The NLP cache folder (see the module docstring), or None when the cache is disabled."""
-    root = cache_root()
-    return None if root is None else root / "nlp"
+    return cache_subdir("nlp")
 
 
-@lru_cache(maxsize=1)
 def source_fingerprint() -> str:
     """SHA-256 of the Python source of :mod:`slipfit.models` and :mod:`slipfit.ocp` (names and
     contents), so an entry written by other code is a miss."""
-    h = hashlib.sha256()
-    here = Path(__file__).resolve().parent
-    models = Path(__import__("slipfit.models", fromlist=["_"]).__file__).resolve().parent
-    for folder in (models, here):
-        for path in sorted(folder.glob("*.py")):
-            h.update(f"{folder.name}/{path.name}\0".encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()
+    return _fingerprint("models", "ocp")
 
 
 def storable(config: Any) -> bool:
@@ -115,115 +84,6 @@ def structure_key(structure: dict[str, Any]) -> dict[str, Any]:
     version = getattr(sys.modules.get("slipfit"), "__version__", "unknown")
     return {"format": FORMAT, "casadi": ca.__version__, "slipfit": version,
             "source": source_fingerprint(), **structure}
-
-
-def _key_text(key: dict[str, Any]) -> str:
-    return json.dumps(key, sort_keys=True, separators=(",", ":"))
-
-
-def entry_paths(folder: Path, key: dict[str, Any]) -> tuple[Path, Path]:
-    """The ``.casadi`` and ``.json`` files of ``key`` in ``folder``."""
-    digest = hashlib.sha256(_key_text(key).encode()).hexdigest()[:24]
-    return folder / f"nlp-{digest}.casadi", folder / f"nlp-{digest}.json"
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-class CacheMiss(Exception):
-    """No usable entry; ``note`` says why when it is worth telling (None: simply absent)."""
-
-    def __init__(self, note: str | None = None) -> None:
-        super().__init__(note or "no entry")
-        self.note = note
-
-
-def load(folder: Path, key: dict[str, Any]) -> tuple[list[ca.Function], dict[str, Any]]:
-    """The stored Functions and metadata of ``key``; :class:`CacheMiss` when there are none or
-    they are unusable (a corrupt or incompatible entry, with its reason)."""
-    fn_path, meta_path = entry_paths(folder, key)
-    try:
-        text = meta_path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CacheMiss() from None
-    except OSError as exc:
-        raise CacheMiss(f"cannot read {meta_path} ({exc.strerror or exc})") from None
-    try:
-        doc = json.loads(text)
-        stored_key, meta, digest = doc["key"], doc["meta"], doc["casadi_sha256"]
-    except (ValueError, KeyError, TypeError) as exc:
-        raise CacheMiss(f"{meta_path} is corrupt ({type(exc).__name__}: {exc})") from None
-    if _key_text(stored_key) != _key_text(key):
-        raise CacheMiss(f"{meta_path} is for another NLP structure")
-    try:
-        actual = _sha256(fn_path)
-    except OSError as exc:
-        raise CacheMiss(f"cannot read {fn_path} ({exc.strerror or exc})") from None
-    if actual != digest:  # checked before CasADi reads it: a damaged file must not reach it
-        raise CacheMiss(f"{fn_path} is corrupt (checksum differs from its record)")
-    try:
-        functions = ca.FileDeserializer(str(fn_path)).unpack()
-    except Exception as exc:  # CasADi's own errors (another serialisation version...)
-        raise CacheMiss(f"{fn_path} could not be read by CasADi {ca.__version__} "
-                        f"({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})") from None
-    if not isinstance(functions, list):
-        functions = [functions]
-    try:
-        os.utime(meta_path)  # last use, for pruning
-    except OSError:
-        pass
-    return functions, meta
-
-
-def prune(folder: Path, max_bytes: int = MAX_BYTES) -> list[str]:
-    """Remove the least recently used entries (by their record's time) until the folder holds at
-    most ``max_bytes``; returns the removed entries' names.  Files that vanish or cannot be
-    removed (another process) are skipped."""
-    entries: dict[str, list[Path]] = {}
-    for p in folder.glob("nlp-*"):
-        entries.setdefault(p.name.split(".", 1)[0], []).append(p)
-
-    def stat(p: Path) -> tuple[float, int]:
-        try:
-            st = p.stat()
-            return st.st_mtime, st.st_size
-        except OSError:
-            return 0.0, 0
-
-    sized = []
-    for name, files in entries.items():
-        used = max((stat(p)[0] for p in files if p.suffix == ".json"), default=0.0)
-        sized.append((used, name, files, sum(stat(p)[1] for p in files)))
-    total = sum(e[3] for e in sized)
-    removed = []
-    for used, name, files, size in sorted(sized):
-        if total <= max_bytes:
-            break
-        for p in sorted(files, key=lambda p: p.suffix != ".json"):  # the record first
-            try:
-                p.unlink()
-            except OSError:
-                pass
-        total -= size
-        removed.append(name)
-    return removed
-
-
-def save(folder: Path, key: dict[str, Any], functions: list[ca.Function], meta: dict[str, Any]) -> None:
-    """Store an entry (the ``.casadi`` file first, then the ``.json`` record naming its checksum:
-    a reader sees a whole entry or none).  OSError when the folder cannot be written."""
-    fn_path, meta_path = entry_paths(folder, key)
-
-    def write_functions(tmp: Path) -> None:
-        s = ca.FileSerializer(str(tmp))
-        s.pack(list(functions))
-        del s  # closes the file
-
-    write_atomic(fn_path, write_functions)
-    doc = {"key": key, "casadi_sha256": _sha256(fn_path), "meta": meta}
-    write_atomic(meta_path, lambda tmp: tmp.write_text(json.dumps(doc), encoding="utf-8"))
-    prune(folder)
 
 
 def c_compiler() -> str | None:

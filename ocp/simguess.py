@@ -117,7 +117,7 @@ def find_walking_start(config: ModelConfig, params: Params, steps: int, *, leg: 
     Returns ``(gait or None, report, source)``, source ``"apex"``, ``"atlas"`` or ``"scan"``."""
     tried = []
     if apex is not None:
-        g = simulate(config, params, apex, steps)
+        g = simulate(config, params, apex, steps, check_recording=False)
         if g.ok:
             return g, "initial guess: simulation from the given apex", "apex"
         tried.append(f"given apex: {g.status}")
@@ -127,7 +127,7 @@ def find_walking_start(config: ModelConfig, params: Params, steps: int, *, leg: 
         near = atlas.nearest(config, params, leg, quantity, value)
         for gait, dist in near:
             a = atlas.start_apex(gait, config, leg, quantity, value, params)
-            g = simulate(config, params, a, steps) if a is not None else None
+            g = simulate(config, params, a, steps, check_recording=False) if a is not None else None
             if g is not None and g.ok:
                 return g, (f"initial guess: simulation from the apex of the nearest walking atlas "
                            f"gait (distance {dist:.2f}, {Path(gait.source).name})"), "atlas"
@@ -142,7 +142,7 @@ def find_walking_start(config: ModelConfig, params: Params, steps: int, *, leg: 
         a = start_apex(config, params, leg, float(y), dx=dx0, apex_speed=apex_speed, energy=energy, apex=apex)
         if a is None:
             continue
-        g = simulate(config, params, a, steps)
+        g = simulate(config, params, a, steps, check_recording=False)
         if not g.ok:
             continue
         res = _step_residual(g, steps)
