@@ -159,12 +159,23 @@ def main(repeats: int = 3) -> None:
             argv = _command() + ["solve", f"builtin:{name}"]
             compiling = _run(argv, env)
             runs["compiled"] = [_run(argv, env) for _ in range(repeats)]
+        with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d, \
+                tempfile.TemporaryDirectory(prefix="slipfit-bench-pyc-") as pyc:
+            # Python's default: bytecode written once and read by later processes (in a
+            # temporary PYTHONPYCACHEPREFIX, so the source tree is left as it is)
+            env = {**env0, "SLIPFIT_CACHE_DIR": d, "PYTHONPYCACHEPREFIX": pyc}
+            env.pop("PYTHONDONTWRITEBYTECODE", None)
+            argv = _command() + ["solve", f"builtin:{name}"]
+            _run(argv, env)
+            runs["bytecode"] = [_run(argv, env) for _ in range(repeats)]
         m = {k: statistics.median(w for w, _ in v) for k, v in runs.items()}
         c = {k: statistics.median(u for _, u in v) for k, v in runs.items()}
         cols = " ".join(f"{m[k]:6.2f} ({c[k]:4.2f})" for k in ("first", "second", "off"))
         print(f"{name:12s} {cols} {m['second'] / m['first']:13.2f} {m['off'] / m['first']:10.2f}"
               f"   compiled {m['compiled']:.2f} ({c['compiled']:.2f}), "
               f"{m['compiled'] / m['first']:.2f} of first; the compiling run {compiling[0]:.1f}")
+        print(f"{'':12s} second run with bytecode cached (Python's default): {m['bytecode']:.2f} "
+              f"({c['bytecode']:.2f}), {m['bytecode'] / m['second']:.2f} of second")
     print(f"\n{'split (probe), s':19s} {'import':>6s} {'nlp':>6s} {'':6s} {'nlpsol':>6s} {'start':>5s} "
           f"{'ipopt':>6s} {'rest':>5s}  status")
     for name, (cold, warm, compiled) in splits.items():

@@ -399,3 +399,20 @@ def test_rk_samples_are_recorded_on_first_use_and_end_at_the_final_apex(geyer):
     for pf, pr in zip(lazy.phases, ref.phases):
         for i in (0, len(pf.t) // 2, -1):
             assert pr.at(pf.t[i])["xd"][1] == pytest.approx(pf.com[1, i], abs=1e-8)
+
+
+def test_a_guess_simulation_defers_the_recording_check_and_walks_the_same_gait(tan_gait):
+    cfg, par, y, checked = tan_gait
+    assert all(ph.recorded for ph in checked.phases)  # an algebraic law: recorded and checked now
+    guess = simulate(cfg, par, ApexState("R", 0.0, y, 0.30), 2, check_recording=False)
+    assert guess.ok and not any(ph.recorded for ph in guess.phases)
+    assert guess.apexes == checked.apexes
+    assert [e["t"] for e in guess.events] == [e["t"] for e in checked.events]
+    # recorded on first use, to the same samples, on which the tan law holds as before
+    for pg, pc in zip(guess.phases, checked.phases):
+        np.testing.assert_array_equal(pg.t, pc.t)
+        np.testing.assert_array_equal(pg.com, pc.com)
+        assert pg.recorded
+        for leg in pg.legs:
+            np.testing.assert_array_equal(pg.cop[leg], pc.cop[leg])
+            assert np.abs(pg.residual[leg]).max() < 1e-10
