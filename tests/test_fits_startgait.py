@@ -91,3 +91,47 @@ def test_the_continuation_reaches_the_subject_and_logs_each_solve(setting):
             assert o[name][leg] == pytest.approx(truth["outputs"][name][leg], rel=1e-3), name
     assert next_gait_value(problem, res, 0.1) == pytest.approx(float(res.apex.vx))
     assert math.isfinite(float(res.objective))
+
+
+class _StubProblem:
+    """A problem whose solves return the given statuses in turn (no NLP): what _fast_step does
+    with a step that IPOPT did not converge."""
+
+    class options:  # noqa: N801 - the attribute SolveLog reads
+        ipopt: dict = {"max_iter": 250}
+
+    def __init__(self, statuses):
+        self.statuses = list(statuses)
+        self.calls = []
+
+    def solve(self, *args, ipopt=None, **kwargs):
+        from types import SimpleNamespace
+
+        self.calls.append(dict(ipopt or {}))
+        return SimpleNamespace(status=self.statuses.pop(0), gait=None)
+
+    def converged(self, res):
+        return res.status == "solved"
+
+
+@pytest.mark.parametrize("first", [True, False])
+def test_an_unconverged_step_is_tried_once_more_with_the_monotone_barrier_update(first):
+    from slipfit.fits.fitting.options import (CONTINUATION_JUMP_IPOPT, CONTINUATION_RETRY_IPOPT,
+                                              CONTINUATION_STEP_IPOPT)
+    from slipfit.fits.fitting.startgait import _fast_step
+
+    caps = CONTINUATION_JUMP_IPOPT if first else CONTINUATION_STEP_IPOPT
+    for statuses, accepted in ((["not_converged", "solved"], True),
+                               (["infeasible", "not_converged"], False)):
+        problem, log = _StubProblem(statuses), SolveLog()
+        res, ok, used = _fast_step(problem, None, None, 0.3, {}, first=first, log=log)
+        assert ok is accepted and used == 2 and res.status == statuses[1]
+        # the same caps both times; the retry with the monotone update, and recorded as such
+        assert problem.calls == [caps, {**caps, **CONTINUATION_RETRY_IPOPT}]
+        assert problem.calls[1]["mu_strategy"] == "monotone"
+        assert "monotone" in log.entries[1]["solve"] and log.entries[1]["ipopt"]["mu_strategy"] == "monotone"
+    # a converged step, and a step that converged to a gait the mesh cannot represent (refined
+    # instead), are not re-solved with the other update
+    problem = _StubProblem(["solved"])
+    assert _fast_step(problem, None, None, 0.3, {}, first=first, log=SolveLog())[1:] == (True, 1)
+    assert problem.calls == [caps]

@@ -129,6 +129,18 @@ CONTINUATION_STEP_IPOPT = {"max_iter": 80, "max_cpu_time": 5.0}
 #: ... and of the first step, the whole way from the template to the data (s = 0 -> 1): for
 #: most subjects the one solve needed; a larger cap than a step's (measured over the cohort).
 CONTINUATION_JUMP_IPOPT = {"max_iter": 200, "max_cpu_time": 10.0}
+#: A fast continuation step that IPOPT did not converge is tried once more, from the same point
+#: and with the same caps, with the monotone barrier update (Fiacco-McCormick) instead of the
+#: adaptive one: where the adaptive update drives the barrier parameter to 1e-9..1e-11 early,
+#: the Lagrangian's Hessian needs a regularisation of 1e7..1e8 (IPOPT's lg(rg) 7-8), every
+#: iteration refactorises the KKT matrix a dozen times (120-190 ms instead of ~10 ms) and the
+#: step ends at its cap or in "Error_In_Step_Computation".  Measured on the leave-one-target-out
+#: fit of stroke_02 without its MP double support: the jump ran 98 iterations and 11.8 s of CPU
+#: to its cap (every start then failed, 647 s); with the monotone update the same solve
+#: converged in 47 iterations, 0.8 s.  Converged steps are never re-solved, so a path that did
+#: not fail is the path it was.  (The monotone update for every solve of a fit is no better:
+#: over the stroke cohort it lowered 2 fits' objectives and raised 3.)
+CONTINUATION_RETRY_IPOPT = {"mu_strategy": "monotone"}
 
 #: IPOPT settings of the careful continuation: the ocp layer's (optimality to 1e-10, MUMPS's
 #: automatic ordering) and the fit's iteration cap (:data:`FIT_SOLVE_DEFAULTS`) per solve.

@@ -15,7 +15,9 @@ simulation from them has nothing to offer IPOPT.  Instead:
    is a solve of the same built NLP with new NLP parameter values, capped
    (:data:`~slipfit.fits.fitting.options.CONTINUATION_JUMP_IPOPT`,
    :data:`~slipfit.fits.fitting.options.CONTINUATION_STEP_IPOPT`: an unconverged step is
-   halved rather than ground out) and accepted when its re-simulation walks the same gait
+   halved rather than ground out; one that IPOPT did not converge is first tried once more with
+   the monotone barrier update, :data:`~slipfit.fits.fitting.options.CONTINUATION_RETRY_IPOPT`)
+   and accepted when its re-simulation walks the same gait
    (:meth:`slipfit.ocp.solve.GaitProblem.converged`: within 100x the verification tolerances,
    a mesh's discretisation error).  A step whose optimum the mesh cannot represent (the
    re-simulation falls or is far off) is tried again on a mesh twice as fine.  The result at
@@ -39,11 +41,12 @@ import numpy as np
 
 from slipfit.models.laws import template_values
 from slipfit.models.params import ModelConfig, Params
+from slipfit.models.status import Status
 from slipfit.ocp.solve import GaitProblem, GaitResult
 
 from .objective import TARGETS, FitKey, FitObjective, curve_coefficients
-from .options import (CAREFUL_IPOPT, CONTINUATION_JUMP_IPOPT, CONTINUATION_STEP_IPOPT, FIT_USE_ATLAS,
-                      TEMPLATE_SOLVE_OPTIONS, SolveLog)
+from .options import (CAREFUL_IPOPT, CONTINUATION_JUMP_IPOPT, CONTINUATION_RETRY_IPOPT,
+                      CONTINUATION_STEP_IPOPT, FIT_USE_ATLAS, TEMPLATE_SOLVE_OPTIONS, SolveLog)
 
 #: Free parameters' values of the template gait (non-dimensional), from the law records
 #: (:func:`slipfit.models.laws.template_values`) of the laws registered at import.
@@ -233,19 +236,28 @@ def _fast_step(problem: GaitProblem, cur: GaitResult, params: Params, va: float,
                first: bool, log: SolveLog) -> tuple[GaitResult, bool, int]:
     """One capped step on ``cur``'s mesh: ``(result, accepted, solves used)``."""
     # primal warm start only: stale duals of the previous targets cost more (measured)
-    res = log.solve(problem, "continuation jump" if first else "continuation step", params, va,
-                    warm=cur, warm_duals=False, hook_values=hv, refinements=0,
-                    ipopt=CONTINUATION_JUMP_IPOPT if first else CONTINUATION_STEP_IPOPT)
+    caps = CONTINUATION_JUMP_IPOPT if first else CONTINUATION_STEP_IPOPT
+    label = "continuation jump" if first else "continuation step"
+    res = log.solve(problem, label, params, va, warm=cur, warm_duals=False, hook_values=hv,
+                    refinements=0, ipopt=caps)
     ok = problem.converged(res)
+    used = 1
+    if not ok and res.status in (Status.NOT_CONVERGED, Status.INFEASIBLE):
+        # IPOPT did not converge: once more with the monotone barrier update (see
+        # CONTINUATION_RETRY_IPOPT), then the step is judged on that solve
+        res = log.solve(problem, f"{label} with the monotone barrier update", params, va, warm=cur,
+                        warm_duals=False, hook_values=hv, refinements=0,
+                        ipopt={**caps, **CONTINUATION_RETRY_IPOPT})
+        ok, used = problem.converged(res), 2
     if ok or res.status != "failed_verification":
-        return res, ok, 1
+        return res, ok, used
     # IPOPT converged to a gait this mesh cannot represent: the step again on a mesh twice as
     # fine, from the failed step's re-simulated gait (the physical gait near the optimum) or, if
     # that fell, from the last accepted step; capped as a step
     src = res if res.gait is not None and res.gait.ok else replace(cur, params=params)
     res = log.refined(problem, "continuation step on a finer mesh", src, va, hook_values=hv,
                       ipopt=CONTINUATION_STEP_IPOPT)
-    return res, problem.converged(res), 2
+    return res, problem.converged(res), used + 1
 
 
 def _careful_step(problem: GaitProblem, cur: GaitResult, params: Params, va: float, hv: dict[str, Any], *,
