@@ -31,6 +31,13 @@ time in brackets):
     geyer_2006 warm     0.17    0.01 cache  0.05    0.04   0.02   0.06
     tan_3 warm          0.17    0.02 cache  0.08    0.12   0.03   0.07
 
+    With the simulator's phase Functions read from the cache folder (``sim/`` entries), the
+    guesses' deferred recording and the bytecode column (2026-12-22 19:05, ``bench_startup.py 5``,
+    a noisier machine than above: ``python -c pass`` 0.02-0.05 s): second run geyer_2006 0.62
+    (0.84), tan_3 0.86 (1.08); with bytecode cached 0.57 (0.78) and 0.62 (0.84); split of a warm
+    probe: start 0.04 and 0.03 s (0.10 and 0.18 s before: the phase Functions were derived in
+    every process), nlpsol 0.12 and 0.11 s, import 0.31 and 0.27 s.
+
     Before the atlas (the apex-height scan as the start; machine loaded): geyer_2006 second run
     0.86 s, tan_3 1.24 s; start 0.33 and 0.62 s.
 
