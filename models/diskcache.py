@@ -188,16 +188,14 @@ def save(folder: Path, key: dict[str, Any], functions: list[ca.Function], meta: 
     prune(folder)
 
 
-def cached_functions(kind: str, key: dict[str, Any], build) -> tuple[list[ca.Function], dict[str, Any], str]:
+def cached_functions(kind: str, key: dict[str, Any], build) -> tuple[list[ca.Function], dict[str, Any]]:
     """The Functions and metadata of ``key`` from the subfolder ``kind``, else ``build()``
-    (returning ``(functions, meta)``, then stored).  Returns ``(functions, meta, source)`` with
-    source ``"cache"`` or ``"built"``.  Never raises for the cache itself: a disabled, unreadable,
+    (returning ``(functions, meta)``, then stored).  Never raises for the cache itself: a disabled, unreadable,
     corrupt or unwritable cache means the Functions are built (and maybe not stored)."""
     folder = cache_subdir(kind)
     if folder is not None:
         try:
-            functions, meta = load(folder, key)
-            return functions, meta, "cache"
+            return load(folder, key)
         except CacheMiss:
             pass
     functions, meta = build()
@@ -206,4 +204,4 @@ def cached_functions(kind: str, key: dict[str, Any], build) -> tuple[list[ca.Fun
             save(folder, key, functions, meta)
         except OSError:
             pass
-    return functions, meta, "built"
+    return functions, meta

@@ -313,7 +313,7 @@ def rk_functions(cop_law: str, n_stance: int, td_law: str | None, normalised: bo
            "source": diskcache.source_fingerprint("models"), "cop_law": cop_law,
            "n_stance": n_stance, "td_law": td_law, "normalised": bool(normalised),
            "newton_it": int(newton_it), "chunk": int(chunk)}
-    functions, meta, _ = diskcache.cached_functions("sim", key, build)
+    functions, meta = diskcache.cached_functions("sim", key, build)
     if built:
         return built[0]
     try:

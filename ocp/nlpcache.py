@@ -43,7 +43,7 @@ from typing import Any, Callable
 
 import casadi as ca
 
-from slipfit.models.diskcache import CacheMiss, cache_subdir, entry_paths, load, prune, save  # noqa: F401
+from slipfit.models.diskcache import CacheMiss, cache_subdir, entry_paths, load, save
 from slipfit.models.diskcache import sha256 as _sha256
 from slipfit.models.diskcache import source_fingerprint as _fingerprint
 from slipfit.models.jsonio import write_atomic

@@ -13,6 +13,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from slipfit.models import diskcache
 from slipfit.ocp import nlpcache
 from slipfit.ocp import solve as solve_mod
 from slipfit.ocp.cases import ALL_CASES
@@ -210,7 +211,7 @@ def test_pruning_removes_the_least_recently_used_entries(cache):
     recent = max(used, key=used.get)
     assert used[recent] > 1e9 + 10
     sizes = sum(p.stat().st_size for p in cache.glob("nlp-*"))
-    removed = nlpcache.prune(cache, max_bytes=sizes // 2)
+    removed = diskcache.prune(cache, max_bytes=sizes // 2)
     assert removed  # half the size cannot hold every entry
     oldest_first = sorted((t, n) for n, t in used.items())
     assert removed == [n for _, n in oldest_first[:len(removed)]] and recent not in removed

@@ -249,7 +249,7 @@ def _fast_step(problem: GaitProblem, cur: GaitResult, params: Params, va: float,
                         warm_duals=False, hook_values=hv, refinements=0,
                         ipopt={**caps, **CONTINUATION_RETRY_IPOPT})
         ok, used = problem.converged(res), 2
-    if ok or res.status != "failed_verification":
+    if ok or res.status != Status.FAILED_VERIFICATION:
         return res, ok, used
     # IPOPT converged to a gait this mesh cannot represent: the step again on a mesh twice as
     # fine, from the failed step's re-simulated gait (the physical gait near the optimum) or, if
