@@ -17,6 +17,7 @@ Checks
 :func:`check_walking_speed`  walking speed against the leg length (Froude number)
 :func:`check_step_length`    step length against the leg length
 :func:`check_stance_travel`  a stance, single support or step time against speed and leg length
+:func:`check_stride_speed`   the walking speed against the same targets' stride length / stride time
 :func:`check_grf_curve`      a GRF curve against body weight (sign, size, N vs BW confusion)
 :func:`check_peak_force`     a peak vertical force target against body weight
 :func:`check_belt_speed`     a treadmill belt speed (sign, size)
@@ -127,6 +128,14 @@ STANCE_TRAVEL_L0 = Range(
     "COP travel; the stride-mean speed times a stance (or single support, or step) time "
     "estimates that distance, allowed 50 % over 2 l0 for speed changes within the stride "
     "before it is refused")
+STRIDE_SPEED_RATIO = Range(
+    "stride_speed", "", None, 0.9, 1.1, None,
+    "the walking speed of a periodic gait IS its stride length / stride time (SPEC sec. 6); a "
+    "trial's mean speed and one stride's ratio differ only by the speed changes within the "
+    "trial, a few per cent (Schreiber & Moissenet 2019, 2014001_C5: the pelvis markers' 2.19 "
+    "m/s against the plate stride's 2.13 m/s, 2.6 %); beyond 10 % the numbers cannot describe "
+    "one gait (a typing or unit slip, values from different trials), no model can fit them all, "
+    "and a fit's errors and held-out predictions carry the contradiction")
 PEAK_FY_BW = Range(
     "peak_fy", "BW", 0.0, 0.5, 1.6, 3.0,
     "walking vertical GRF peaks at 1.0-1.3 BW per leg (Winter 2009; Chien et al., the thesis' heeled-gait data), "
@@ -180,13 +189,19 @@ def raise_errors(findings: Iterable[Finding]) -> list[dict[str, str]]:
     return [f.to_dict() for f in findings if f.level == "warning"]
 
 
-def _judge(rng: Range, value: float, field: str, what: str, detail: str = "") -> list[Finding]:
+def warning_code(rng: Range) -> str:
+    """The code of the warning a value beyond ``rng``'s warning limits gets."""
+    return f"{rng.name}_unusual"
+
+
+def _judge(rng: Range, value: float, field: str, what: str, detail: str = "",
+           verdict: str | None = None) -> list[Finding]:
     level = rng.level(value)
     if level is None:
         return []
     limits = rng.bounds(level)
-    verdict = ("no walking gait can have it" if level == "error" else "unusual for walking")
-    code = f"{rng.name}_{'range' if level == 'error' else 'unusual'}"
+    verdict = verdict or ("no walking gait can have it" if level == "error" else "unusual for walking")
+    code = f"{rng.name}_range" if level == "error" else warning_code(rng)
     return [Finding(code, level, field,
                     f"{what}{detail}: {limits} ({verdict}; see slipfit.models.plausibility."
                     f"{_const_name(rng)})")]
@@ -249,6 +264,58 @@ def check_stance_travel(time_s: float, speed_mps: float, leg_length_m: float, fi
     return _judge(STANCE_TRAVEL_L0, d, field, f"{field} = {time_s:g} s",
                   f" at the walking speed {speed_mps:g} m/s carries the COM {d:.3g} leg lengths "
                   f"(l0 = {leg_length_m:g} m)")
+
+
+#: Warnings that say a subject's data contradict each other (no gait can match them all).
+CONTRADICTION_WARNINGS = (warning_code(STRIDE_SPEED_RATIO),)
+
+
+def stride_of_targets(targets: dict[str, Any], legs: Sequence[str]) -> tuple[float, float, str] | None:
+    """Stride length (m) and stride time (s) of a subject's targets, and the targets they came
+    from, or None when the targets do not give both.  Length: ``stride_length``, else the two
+    legs' ``step_length``; time: ``stride_time``, else the two legs' ``step_time``, else their
+    ``single_support`` and ``double_support`` (a stride is two single and two double supports,
+    SPEC sec. 3), else their ``cadence`` (steps/min: a step lasts 60 / cadence s)."""
+
+    def both(name: str) -> list[float] | None:
+        v = targets.get(name)
+        if not isinstance(v, dict) or not all(isinstance(v.get(leg), (int, float)) for leg in legs):
+            return None
+        return [float(v[leg]) for leg in legs]
+
+    def total(name: str) -> float | None:
+        v = targets.get(name)
+        return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+
+    length, src_l = total("stride_length"), "stride_length"
+    if length is None and both("step_length") is not None:
+        length, src_l = sum(both("step_length")), "step_length"
+    time_s, src_t = total("stride_time"), "stride_time"
+    if time_s is None and both("step_time") is not None:
+        time_s, src_t = sum(both("step_time")), "step_time"
+    if time_s is None and both("single_support") is not None and both("double_support") is not None:
+        time_s = sum(both("single_support")) + sum(both("double_support"))
+        src_t = "single_support + double_support"
+    if time_s is None and both("cadence") is not None and all(c > 0 for c in both("cadence")):
+        time_s, src_t = sum(60.0 / c for c in both("cadence")), "60 / cadence"
+    if length is None or time_s is None or time_s <= 0:
+        return None
+    return length, time_s, f"{src_l}; {src_t}"
+
+
+def check_stride_speed(targets: dict[str, Any], speed_mps: float, legs: Sequence[str],
+                       field: str = "speed_mps") -> list[Finding]:
+    """A walking speed (m/s) against the stride length / stride time of the same targets
+    (:func:`stride_of_targets`), by :data:`STRIDE_SPEED_RATIO`: the ratio of the two speeds."""
+    stride = stride_of_targets(targets, legs)
+    if stride is None or speed_mps <= 0:
+        return []
+    length, time_s, src = stride
+    v = length / time_s
+    return _judge(STRIDE_SPEED_RATIO, v / speed_mps, field, f"{field} = {speed_mps:g} m/s",
+                  f" but the targets' stride length / stride time is {length:.3g} m / "
+                  f"{time_s:.3g} s = {v:.3g} m/s (from {src}), {v / speed_mps:.3g} times it",
+                  "these values cannot all describe one gait")
 
 
 def check_peak_force(peak_n: float, mass_kg: float, field: str, component: str = "fy") -> list[Finding]:
@@ -384,7 +451,7 @@ def check_recording(subject: dict[str, Any], belt_speed_mps: float | None) -> li
 def check_subject_targets(targets: dict[str, Any], *, mass_kg: float, leg_length_m: float,
                           speed_mps: float | None, legs: Sequence[str]) -> list[Finding]:
     """The SI targets of a subject (SPEC section 9) against the ranges of walking: the walking
-    speed (Froude), step lengths, times on one foot and steps at the walking speed, the peak
+    speed (Froude, and against the targets' own stride length / stride time), step lengths, times on one foot and steps at the walking speed, the peak
     vertical force; and times that contradict each other (a phase longer than its stance)."""
     out: list[Finding] = []
 
@@ -402,6 +469,8 @@ def check_subject_targets(targets: dict[str, Any], *, mass_kg: float, leg_length
             "targets.stride_length / targets.stride_time"
     if speed is not None:
         out += check_walking_speed(speed, leg_length_m, speed_field)
+        if speed > 0:
+            out += check_stride_speed(targets, speed, legs, speed_field)
     if isinstance(targets.get("speed"), (int, float)) and speed_field != "targets.speed":
         out += check_walking_speed(float(targets["speed"]), leg_length_m, "targets.speed")
     for leg, v in per_leg("step_length").items():

@@ -14,12 +14,22 @@ path (``params.k.MP``, ``subject.mass_kg``, ``free[0]``) and the value given, e.
     subject.mass_kg = 'abc' must be a number (got a string)
     apex = 'high' must be an object {dx, y, vx, ...} (got a string)
     CASE: unknown field 'options'; known: apex, apex_speed, energy, free, model, params, subject
+
+A document found valid is remembered by an empty file in the cache folder's ``valid/``
+(:func:`slipfit.models.diskcache.cache_subdir`), named by the SHA-256 of the schema as the live
+registries make it, this module's source and the document; a new process that meets the same
+document again (a second ``slipfit solve CASE.json``) does not import jsonschema (0.05-0.09 s).
+Only a process that has not imported jsonschema yet looks there; an invalid document is never
+remembered, so it is refused every time with its one line.
 """
 from __future__ import annotations
 
+import hashlib
 import json
+import sys
 from functools import lru_cache
 from importlib import resources
+from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -205,10 +215,55 @@ def validate(instance: Any, name: str, *, where: str = "") -> None:
         Path of the document inside a larger one (e.g. ``"solve_options"`` inside fit options);
         prefixed to every path in the message.
     """
-    errors = list(_validator(name).iter_errors(_plain(instance)))
+    plain = _plain(instance)
+    memo = _valid_marker(plain, name) if "jsonschema" not in sys.modules else None
+    if memo is not None and memo.is_file():
+        return
+    errors = list(_validator(name).iter_errors(plain))
     if errors:
         path, message = describe(min(errors, key=_order), name, where)
         raise InputError(message, path)
+    if memo is not None:
+        try:
+            memo.parent.mkdir(parents=True, exist_ok=True)
+            memo.touch()
+        except OSError:  # an unwritable cache folder: validated again next time
+            pass
+
+
+def _str_keys(v: Any) -> bool:
+    """Every mapping in ``v`` has string keys (JSON would turn other keys into strings)."""
+    if isinstance(v, Mapping):
+        return all(isinstance(k, str) and _str_keys(x) for k, x in v.items())
+    if isinstance(v, (list, tuple)):
+        return all(_str_keys(x) for x in v)
+    return True
+
+
+#: Subfolder of the cache folder whose empty files name the documents found valid.
+VALID_KIND = "valid"
+
+
+@lru_cache(maxsize=1)
+def _source_digest() -> str:
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+
+
+def _valid_marker(plain: Any, name: str) -> Path | None:
+    """The file that says ``plain`` was found valid against schema ``name`` (see the module
+    docstring), or None: no cache folder, or a document JSON cannot hold exactly (NumPy numbers,
+    NaN)."""
+    from .diskcache import cache_subdir
+
+    folder = cache_subdir(VALID_KIND)
+    if folder is None or not _str_keys(plain):
+        return None
+    try:
+        text = json.dumps([name, _source_digest(), _live(load_schema(name)), plain],
+                          sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError):
+        return None
+    return folder / hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def _plain(v: Any) -> Any:

@@ -176,6 +176,55 @@ def test_failures_count_as_misses_and_other_leg_baseline(walkers):
     assert "predictive median 5.0 %" in headline(cv_summary(table, docs), "fp")
 
 
+def test_subjects_whose_data_contradict_themselves_are_summarised_apart(walkers):
+    """A subject whose walking speed its own stride contradicts (speed = stride length / stride
+    time, SPEC sec. 6) carries the input warning into its CV rows, and the summary also gives
+    the predictive error and the baseline over the other subjects alone."""
+    true, _ = walkers
+    off = {**true[1], "speed_mps": true[1]["speed_mps"] * 1.5}
+    subj = [Subject.from_dict(s) for s in (true[0], off)]
+    assert [w["code"] for w in subj[0].warnings] == []
+    assert [w["code"] for w in subj[1].warnings] == ["stride_speed_unusual"]
+    tasks = cv_tasks(subj, ["fp"], starts=1, variants=VARIANT)
+    docs = {}
+    for t in tasks:  # stand-in predictions: 5 % high for a, 30 % for b
+        _, name, leg = split_cv_variant(t.model_variant)
+        src = next(s for s in subj if s.id == t.subject_id)
+        meas = src.speed_mps if name == "speed" else src.targets[name][leg]
+        f = 1.05 if t.subject_id == "a" else 1.30
+        docs[t.key] = {"status": Status.SOLVED, "message": "x",
+                       "outputs_si": {"speed": meas * f} if name == "speed" else {name: {leg: meas * f}}}
+    table = cv_table(docs, subj, tasks)
+    assert set(table[table.subject_id == "b"].data_warnings) == {"stride_speed_unusual"}
+    v = cv_summary(table, docs)["variants"]["fp"]
+    assert v["data_agree_subjects"] == ["a"]
+    assert v["data_agree"]["predictive"]["median_pct"] == pytest.approx(5.0)
+    assert v["data_agree"]["predictive"]["n_attempted"] == (table.subject_id == "a").sum()
+    assert v["all"]["predictive"]["median_pct"] > 5.0
+    # no contradiction anywhere: no such subset
+    plain = cv_summary(table.assign(data_warnings=""), docs)["variants"]["fp"]
+    assert "data_agree" not in plain
+
+
+def test_input_warnings_reach_the_table_summary_and_report(walkers, tmp_path):
+    """A subject whose speed contradicts its stride is fitted as given, and its input warning is
+    in the results table, the cohort summary and the report; the other subject has none."""
+    true, _ = walkers
+    off = {**true[1], "speed_mps": true[1]["speed_mps"] * 1.5}
+    run_cohort([true[0], off], tmp_path, ["fp"], workers=1, starts=1, identifiability=False,
+               variants=VARIANT, progress=False)
+    rows = pd.read_csv(tmp_path / "results.csv").set_index("subject_id")
+    assert rows.loc["b", "input_warnings"] == "stride_speed_unusual"
+    assert pd.isna(rows.loc["a", "input_warnings"]) or rows.loc["a", "input_warnings"] == ""
+    stored = CohortStore(tmp_path).fits()
+    assert next(d for d in stored if d["subject_id"] == "b")["subject"]["speed_mps"] == off["speed_mps"]
+    summary = (tmp_path / "summary.md").read_text()
+    assert "input warnings (1 of 2 subjects" in summary and "- b: [stride_speed_unusual]" in summary
+    report = build_report(tmp_path, solution_map=False).markdown.read_text()
+    section = report.split("## Input warnings")[1].split("\n## ")[0]
+    assert "b / fp: [stride_speed_unusual]" in section and "a / fp" not in section
+
+
 def test_report_leads_with_cv_table(cv_run, tmp_path):
     _, out = cv_run
     rep = build_report(out, solution_map=False)

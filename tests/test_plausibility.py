@@ -2,17 +2,21 @@
 the gaits no walker has do not, and each check computes what it says (by hand here)."""
 from __future__ import annotations
 
+import csv
 import math
+from pathlib import Path
 
 import pytest
 
 import slipfit
+import slipfit.fits.subjects
 from slipfit.fits.subjects.datasets import stroke_cohort
 from slipfit.fits.subjects.subject import Subject
 from slipfit.models import plausibility as pl
 from slipfit.ocp.cases import geyer_2006_case
 
 G = 9.81
+STROKE_CSV = Path(slipfit.fits.subjects.__file__).parent / "data" / "stroke_gait.csv"
 
 
 def levels(findings) -> dict[str, str]:
@@ -30,8 +34,50 @@ def test_reference_walking_passes():
                                      legs=("R", "L"))
     assert found == []
     assert pl.check_scale(80.0, 1.0) == []
+    # Table 4.2 as shipped: every check passes but one, the walking speed against the subject's
+    # own stride (step lengths over two single and two double supports), which 10 of the 15
+    # rows miss by more than 10 % (stroke_09: 0.21 m in 1.31 s is 0.16 m/s, not 0.89; stroke_12:
+    # 2.03 m in 1.14 s); computed here from the CSV by hand
+    rows = {f"stroke_{int(r['subject']):02d}": r for r in
+            csv.DictReader(open(STROKE_CSV, newline="", encoding="utf-8"))}
+    n_warned = 0
     for s in stroke_cohort():
-        assert s.warnings == []
+        r = {k: float(v) for k, v in rows[s.id].items()}
+        length = r["step_length_m_LP_MP"] + r["step_length_m_MP_LP"]
+        time_s = (r["single_stance_s_MP"] + r["single_stance_s_LP"] + r["double_stance_s_LP_MP"]
+                  + r["double_stance_s_MP_LP"])
+        ratio = length / time_s / r["speed_mps"]
+        want = [] if 0.9 <= ratio <= 1.1 else ["stride_speed_unusual"]
+        assert [w["code"] for w in s.warnings] == want, (s.id, ratio, s.warnings)
+        n_warned += bool(want)
+        if want:
+            assert s.warnings[0]["field"] == "speed_mps" and f"{ratio:.3g} times it" in s.warnings[0]["message"]
+    assert n_warned == 10
+
+
+def test_stride_speed_by_hand():
+    """speed = stride length / stride time (SPEC sec. 6): the targets' own stride, from whichever
+    targets give it, against the walking speed; within 10 % nothing is said."""
+    legs = ("R", "L")
+    steps = {"step_length": {"R": 0.7, "L": 0.7}}
+    # 1.4 m in 2 x (0.4 + 0.1) s = 1.4 m/s
+    t = {**steps, "single_support": {"R": 0.4, "L": 0.4}, "double_support": {"R": 0.1, "L": 0.1}}
+    assert pl.check_stride_speed(t, 1.4, legs) == []
+    assert pl.check_stride_speed(t, 1.45, legs) == []          # 3.4 %: a trial's speed changes
+    f = pl.check_stride_speed(t, 0.7, legs)                    # twice the speed
+    assert levels(f) == {"stride_speed_unusual": "warning"} and "1.4 m/s" in f[0].message
+    assert "2 times it" in f[0].message and "single_support + double_support" in f[0].message
+    # the same stride from step times, from cadence (steps/min), and from the stride totals
+    assert pl.stride_of_targets({**steps, "step_time": {"R": 0.5, "L": 0.5}}, legs)[:2] == (1.4, 1.0)
+    assert pl.stride_of_targets({**steps, "cadence": {"R": 120.0, "L": 120.0}}, legs)[:2] == (1.4, 1.0)
+    assert pl.stride_of_targets({"stride_length": 1.4, "stride_time": 1.0}, legs)[:2] == (1.4, 1.0)
+    # one leg's value missing: no stride, nothing judged
+    assert pl.stride_of_targets({"step_length": {"R": 0.7}, "step_time": {"R": 0.5, "L": 0.5}}, legs) is None
+    # through a subject: the warning is kept with the subject, the values are not altered
+    s = Subject.from_dict({"id": "x", "mass_kg": 70.0, "leg_length_m": 0.9, "speed_mps": 0.7,
+                           "legs": list(legs), "targets": t})
+    assert [w["code"] for w in s.warnings] == ["stride_speed_unusual"]
+    assert s.speed_mps == 0.7 and s.targets["step_length"] == {"R": 0.7, "L": 0.7}
 
 
 def test_froude_number_by_hand():
@@ -91,8 +137,8 @@ def test_belt_speed_and_treadmill_recordings():
 
 def test_subject_errors_are_raised_and_warnings_kept():
     s = stroke_cohort()[0].to_dict()
-    s["speed_mps"] = 2.6        # Fr = 0.64 for 1.08 m: a warning
-    assert [w["code"] for w in Subject.from_dict(s).warnings] == ["froude_unusual"]
+    s["speed_mps"] = 2.6        # Fr = 0.64 for 1.08 m: a warning; and 2.2 times its own stride
+    assert [w["code"] for w in Subject.from_dict(s).warnings] == ["froude_unusual", "stride_speed_unusual"]
     s["speed_mps"] = 4.0        # Fr = 1.51: refused
     with pytest.raises(pl.PlausibilityError, match=r"speed_mps = 4 m/s is Froude number"):
         Subject.from_dict(s)

@@ -126,3 +126,46 @@ def test_a_law_a_user_registers_is_valid_input_at_once():
         unregister_cop_law(law.name)
     with pytest.raises(InputError, match="mu_st"):
         validate(case, "case")
+
+
+_VALIDATE = """
+import json, sys
+from slipfit.models.schema import InputError, validate
+try:
+    validate(json.loads(sys.argv[1]), "case")
+    print("valid", "jsonschema" in sys.modules)
+except InputError as exc:
+    print("invalid", "jsonschema" in sys.modules, exc)
+"""
+
+
+def _validate_in_new_process(doc, cache) -> list[str]:
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "SLIPFIT_CACHE_DIR": str(cache)}
+    out = subprocess.run([sys.executable, "-c", _VALIDATE, json.dumps(doc)], env=env,
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.split(maxsplit=2)
+
+
+def test_valid_documents_are_remembered_across_processes(tmp_path):
+    """A CASE found valid once is not validated again by a new process (jsonschema is not even
+    imported); an invalid one is refused with its line every time; a changed document, or a
+    disabled cache, is validated afresh."""
+    cache = tmp_path / "cache"
+    case = json.loads(json.dumps(ALL_CASES["geyer_2006"]()))
+    assert _validate_in_new_process(case, cache) == ["valid", "True"]
+    assert len(list((cache / "valid").iterdir())) == 1
+    assert _validate_in_new_process(case, cache) == ["valid", "False"]
+    bad = {**case, "subject": {**case.get("subject", {}), "mass_kg": "abc"}}
+    for _ in range(2):
+        verdict, imported, message = _validate_in_new_process(bad, cache)
+        assert (verdict, imported) == ("invalid", "True") and "subject.mass_kg" in message
+    assert len(list((cache / "valid").iterdir())) == 1
+    changed = {**case, "subject": {**case.get("subject", {}), "mass_kg": 81.0}}
+    assert _validate_in_new_process(changed, cache) == ["valid", "True"]
+    for _ in range(2):  # SLIPFIT_CACHE_DIR=off: validated (jsonschema imported) every time
+        assert _validate_in_new_process(case, "off") == ["valid", "True"]

@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from slipfit.models.laws import TD_ANGLE
+from slipfit.models.plausibility import CONTRADICTION_WARNINGS
 from slipfit.models.status import Status
 
 from ..fitting.metrics import GOOD_ERROR_PCT, SPATIOTEMPORAL_OUTPUTS
@@ -61,7 +62,7 @@ SPEED = "speed"
 #: ``cv.csv`` columns, in order.
 CV_COLUMNS = ("variant", "subject_id", "target", "leg", "measured", "predicted", "error_pct",
               "status", "reason", "fitted", "fitted_error_pct", "fitted_status", OTHER_LEG,
-              f"{OTHER_LEG}_error_pct", "cv_model")
+              f"{OTHER_LEG}_error_pct", "cv_model", "data_warnings")
 
 
 def check_cv_mode(mode: str | None) -> str | None:
@@ -253,7 +254,8 @@ def cv_table(docs: Mapping[tuple[str, str], Mapping[str, Any]], subjects: Sequen
             "fitted": fitted, "fitted_error_pct": error_pct(fitted, meas),
             "fitted_status": (fit_doc or {}).get("status", "missing"),
             OTHER_LEG: other, f"{OTHER_LEG}_error_pct": None if other is None else error_pct(other, meas),
-            "cv_model": t.model_variant})
+            "cv_model": t.model_variant,
+            "data_warnings": ",".join(w["code"] for w in s.warnings)})
     return pd.DataFrame(rows, columns=list(CV_COLUMNS))
 
 
@@ -299,6 +301,15 @@ def _dof(doc: Mapping[str, Any] | None) -> dict[str, Any] | None:
     return {k: dof.get(k) for k in ("n_effective_unknowns", "n_data", "overdetermined", "warning")}
 
 
+def _data_agree(rows: pd.DataFrame) -> pd.Series:
+    """Boolean mask of the rows whose subject's data carry no contradiction warning (a table
+    without the column: every row)."""
+    if "data_warnings" not in rows:
+        return pd.Series(True, index=rows.index)
+    codes = rows["data_warnings"].fillna("").astype(str).str.split(",")
+    return codes.map(lambda c: not set(c) & set(CONTRADICTION_WARNINGS)).astype(bool)
+
+
 def cv_summary(table: pd.DataFrame, docs: Mapping[tuple[str, str], Mapping[str, Any]],
                mode: str = CV_TARGETS, baseline: str = OTHER_LEG) -> dict[str, Any]:
     """Per variant: ``predictive`` (the CV fits or predictions), ``fitted`` (the ordinary fits,
@@ -332,8 +343,13 @@ def cv_summary(table: pd.DataFrame, docs: Mapping[tuple[str, str], Mapping[str, 
                         "cv_n_effective_unknowns": sorted({d["n_effective_unknowns"] for d in cvs
                                                            if d.get("n_effective_unknowns") is not None}),
                         "cv_not_overdetermined": sum(not d.get("overdetermined", True) for d in cvs)}
+        agree = _data_agree(g)
         out["variants"][variant] = {
             "all": block(g), "six": block(six),
+            # the values of the subjects whose data do not contradict themselves (see
+            # slipfit.models.plausibility.CONTRADICTION_WARNINGS); absent when that is all or none
+            **({"data_agree": block(g[agree]),
+                "data_agree_subjects": sorted(set(g.subject_id[agree]))} if 0 < agree.sum() < len(g) else {}),
             "held_out": sorted(dict.fromkeys(f"{t}.{l}" if isinstance(l, str) else t
                                              for t, l in zip(g.target, g.leg))),
             "n_subjects": int(g.subject_id.nunique()), "baseline_values": int(len(base)),

@@ -19,7 +19,8 @@ Columns of ``results.csv`` (:func:`fit_row`): ``subject_id``, ``model`` (the var
 (:data:`STATUSES`: solved, infeasible, not_converged, failed_verification, failed (stores written
 before a fit reported its best start's SPEC status), timeout, error), ``reason``, ``wall_s`` (s, the whole fit), ``fit_objective``,
 ``n_starts``, ``n_solved``, ``quality_warnings`` (the codes of a solved fit's quality warnings,
-comma-separated: :mod:`slipfit.fits.fitting.quality`); ``param.<name>.<leg>`` (non-dimensional: k~ = k l0/(m g), angles in rad,
+comma-separated: :mod:`slipfit.fits.fitting.quality`), ``input_warnings`` (the codes of the
+subject's input warnings, e.g. ``stride_speed_unusual``: :mod:`slipfit.models.plausibility`); ``param.<name>.<leg>`` (non-dimensional: k~ = k l0/(m g), angles in rad,
 lengths per l0, speeds per sqrt(g l0)) and ``param_si.<name>.<leg>`` (units in
 :data:`PARAM_SI_UNITS`), ``param.apex_speed`` / ``param_si.apex_speed`` (m/s);
 ``speed_model_mps`` (walking speed of the fitted gait), ``speed_table_mps`` (the subject's
@@ -75,7 +76,7 @@ PARAM_SI_UNITS = {**{name: spec.si_unit for name, spec in PARAM_SPECS.items()},
 
 FRONT_COLUMNS = ("subject_id", "model", "status", "reason", "wall_s", "fit_objective", "n_starts",
                  "n_solved", "speed_model_mps", "speed_table_mps", "apex_speed_table_mps",
-                 "err_sim_sum_pct", "quality_warnings")
+                 "err_sim_sum_pct", "quality_warnings", "input_warnings")
 
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
@@ -161,6 +162,7 @@ def fit_row(doc: Mapping[str, Any]) -> dict[str, Any]:
         "apex_speed_table_mps": _finite_or_none(prov.get("apex_speed_mps_table_4_1")),
         "err_sim_sum_pct": _finite_or_none((doc.get("err_sim") or {}).get("sum_pct")),
         "quality_warnings": ",".join(w.get("code", "?") for w in doc.get("quality_warnings") or []),
+        "input_warnings": ",".join(w.get("code", "?") for w in doc.get("input_warnings") or []),
     }
     row.update(_param_columns(doc))
     for name, entry in (doc.get("errors_pct") or {}).items():
@@ -519,6 +521,10 @@ class StoredFit:
         if "quality_warnings" in self.data:
             return list(self.data["quality_warnings"] or [])
         return quality_warnings(self.data, self.gait())
+
+    def input_warnings(self) -> list[dict[str, str]]:
+        """The subject's input warnings as the fit stored them (any status; none stored: [])."""
+        return list((self.data or {}).get("input_warnings") or [])
 
     def gait(self) -> Gait | None:
         """The re-simulated gait (cached); None (with a note) if it cannot be simulated."""

@@ -174,6 +174,7 @@ def _variant_summary(variant: str, docs: Sequence[Mapping[str, Any]]) -> dict[st
             "symmetry": {n: _nan_none((sym.get(n) or {}).get("ratio")) for n in sym} if solved else None,
             "thesis_symmetry": thesis["symmetry"].get(sid),
             "quality_warnings": fit_quality(d) if solved else [],
+            "input_warnings": list(d.get("input_warnings") or []),
         })
     with_thesis = [p["subject_id"] for p in per_subject if p["errors_pct"] and p["thesis_sim_pct"]]
     k_ratios = [p["k"]["ratio"] for p in per_subject if p["k"]]
@@ -207,6 +208,7 @@ def _variant_summary(variant: str, docs: Sequence[Mapping[str, Any]]) -> dict[st
                      "thesis": {kind: {n: {"median": _median(v), "share_in_band": _share_in_band(v)}
                                        for n, v in t.items()} for kind, t in sym_thesis.items()}},
         "n_quality_warned": sum(bool(p["quality_warnings"]) for p in per_subject),
+        "n_input_warned": sum(bool(p["input_warnings"]) for p in per_subject),
         "per_subject": per_subject,
     }
 
@@ -290,11 +292,24 @@ def _md_variant(s: Mapping[str, Any]) -> list[str]:
                       f"slipfit.fits.fitting.quality):", ""]
         lines += [f"- {p['subject_id']}: " + "; ".join(f"[{w['code']}] {w['message']}"
                                                        for w in p["quality_warnings"]) for p in warned]
+    lines += _input_warning_lines(s["per_subject"])
     bad = [p for p in s["per_subject"] if p["status"] != Status.SOLVED]
     if bad:
         lines += ["", "not solved:", ""]
         lines += [f"- {p['subject_id']}: {p['status']}: {(p['reason'] or '')[:300]}" for p in bad]
     return lines + [""]
+
+
+def _input_warning_lines(per_subject: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Markdown list of the subjects whose data carry input warnings (e.g. a walking speed that
+    its own stride contradicts), or nothing."""
+    warned = [p for p in per_subject if p.get("input_warnings")]
+    if not warned:
+        return []
+    lines = ["", f"input warnings ({len(warned)} of {len(per_subject)} subjects; the data as given, "
+                 "slipfit.models.plausibility):", ""]
+    return lines + [f"- {p['subject_id']}: " + "; ".join(f"[{w['code']}] {w['message']}"
+                                                        for w in p["input_warnings"]) for p in warned]
 
 
 def summary_markdown(summary: Mapping[str, Any]) -> str:

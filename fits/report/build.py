@@ -406,6 +406,21 @@ def _quality_blocks(fits: Sequence[StoredFit], n_ok: int) -> list[Block]:
     return b
 
 
+def _input_blocks(fits: Sequence[StoredFit]) -> list[Block]:
+    """The first page's list of the fits whose subject data carry input warnings (the data as
+    given: e.g. a walking speed its own stride length / stride time contradicts), or nothing."""
+    warned = [(f, f.input_warnings()) for f in fits]
+    warned = [(f, w) for f, w in warned if w]
+    if not warned:
+        return []
+    return [("h2", "Input warnings"),
+            ("p", f"{len(warned)} of {len(fits)} fits have subjects whose data are unusual or "
+                  "contradict each other (slipfit.models.plausibility): no gait can match such "
+                  "data everywhere, so their errors and held-out predictions carry it."),
+            ("ul", [f"{f.label}: " + "; ".join(f"[{x['code']}] {x['message']}" for x in w)
+                    for f, w in warned])]
+
+
 def _by_legs(fits: Sequence[StoredFit]) -> dict[tuple[str, ...], list[StoredFit]]:
     """Fits grouped by their subject's legs (e.g. R/L and MP/LP error tables apart)."""
     out: dict[tuple[str, ...], list[StoredFit]] = {}
@@ -431,6 +446,7 @@ def _blocks(d: Path, fits: list[StoredFit], table: pd.DataFrame, figs: dict[str,
     if notes:
         b.append(("ul", notes))
     b += _quality_blocks(fits, n_ok)
+    b += _input_blocks(fits)
     b.append(("h2", "Fits"))
     rows = pd.DataFrame([_fit_row(f, table, figs.get(f.subject_id), summary) for f in fits])
     if rows["thesis Err_sim sum %"].isna().all():

@@ -178,7 +178,9 @@ _CV_ROWS = (("predictive ({mode} CV), every held-out value", "predictive", "all"
             ("predictive ({mode} CV), the thesis' six spatio-temporal values", "predictive", "six"),
             ("fitted (the ordinary fit), the same values", "fitted", "all"),
             ("fitted, the six", "fitted", "six"),
-            ("no-model baseline: {baseline}", None, "all"))
+            ("no-model baseline: {baseline}", None, "all"),
+            ("predictive, only the subjects whose data agree with themselves", "predictive", "data_agree"),
+            ("no-model baseline, the same subjects", None, "data_agree"))
 
 
 def cv_lead_table(cv_summary: Mapping[str, Any]) -> pd.DataFrame:
@@ -192,6 +194,8 @@ def cv_lead_table(cv_summary: Mapping[str, Any]) -> pd.DataFrame:
     what = cv_summary.get("baseline_what", BASELINES[baseline])
     for variant, v in (cv_summary.get("variants") or {}).items():
         for label, part, subset in _CV_ROWS:
+            if subset not in v:  # e.g. no subject's data contradict themselves
+                continue
             s = (v.get(subset) or {}).get(part or baseline) or {}
             rows.append({"model": variant, "error": label.format(mode=mode, baseline=what),
                          "median_pct": _num(s.get("median_pct")),
