@@ -20,7 +20,7 @@ from slipfit.fits.cohort.batch import run_one
 from slipfit.fits.cohort.cv import (OTHER_LEG, cv_summary, cv_table, cv_tasks, headline,
                                     held_out_keys, split_cv_variant, without_datum)
 from slipfit.fits.cohort.run import run_cohort
-from slipfit.fits.cohort.store import CohortStore
+from slipfit.fits.cohort.store import CohortStore, doc_input_warnings
 from slipfit.fits.report.build import build_report
 from slipfit.fits.subjects.datasets import stroke_cohort
 from slipfit.fits.subjects.subject import Subject
@@ -223,6 +223,10 @@ def test_input_warnings_reach_the_table_summary_and_report(walkers, tmp_path):
     report = build_report(tmp_path, solution_map=False).markdown.read_text()
     section = report.split("## Input warnings")[1].split("\n## ")[0]
     assert "b / fp: [stride_speed_unusual]" in section and "a / fp" not in section
+    # a timeout's document holds only the subject: its warnings are judged from it
+    assert [w["code"] for w in doc_input_warnings({"status": "timeout", "subject": off})] == \
+        ["stride_speed_unusual"]
+    assert doc_input_warnings({"status": "timeout", "subject": true[0]}) == []
 
 
 def test_report_leads_with_cv_table(cv_run, tmp_path):

@@ -306,7 +306,7 @@ def _data_agree(rows: pd.DataFrame) -> pd.Series:
     without the column: every row)."""
     if "data_warnings" not in rows:
         return pd.Series(True, index=rows.index)
-    codes = rows["data_warnings"].fillna("").astype(str).str.split(",")
+    codes = rows["data_warnings"].astype(object).where(rows["data_warnings"].notna(), "").astype(str).str.split(",")
     return codes.map(lambda c: not set(c) & set(CONTRADICTION_WARNINGS)).astype(bool)
 
 

@@ -81,6 +81,22 @@ FRONT_COLUMNS = ("subject_id", "model", "status", "reason", "wall_s", "fit_objec
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 
 
+def doc_input_warnings(doc: Mapping[str, Any]) -> list[dict[str, str]]:
+    """A stored fit's input warnings: as the fit stored them, else (a timeout or an error, whose
+    document only holds the subject) judged now from its stored subject; [] without either."""
+    if "input_warnings" in doc:
+        return list(doc["input_warnings"] or [])
+    from ..subjects.subject import Subject
+
+    raw = doc.get("subject")
+    if not isinstance(raw, Mapping):
+        return []
+    try:
+        return list(Subject.from_dict(raw).warnings)
+    except ValueError:  # an invalid stored subject: the store's notes say so elsewhere
+        return []
+
+
 def safe_name(text: str) -> str:
     """``text`` with every run of characters outside ``[A-Za-z0-9_.-]`` replaced by ``_``."""
     out = _SAFE.sub("_", str(text)).strip(".")
@@ -162,7 +178,7 @@ def fit_row(doc: Mapping[str, Any]) -> dict[str, Any]:
         "apex_speed_table_mps": _finite_or_none(prov.get("apex_speed_mps_table_4_1")),
         "err_sim_sum_pct": _finite_or_none((doc.get("err_sim") or {}).get("sum_pct")),
         "quality_warnings": ",".join(w.get("code", "?") for w in doc.get("quality_warnings") or []),
-        "input_warnings": ",".join(w.get("code", "?") for w in doc.get("input_warnings") or []),
+        "input_warnings": ",".join(w.get("code", "?") for w in doc_input_warnings(doc)),
     }
     row.update(_param_columns(doc))
     for name, entry in (doc.get("errors_pct") or {}).items():
@@ -523,8 +539,8 @@ class StoredFit:
         return quality_warnings(self.data, self.gait())
 
     def input_warnings(self) -> list[dict[str, str]]:
-        """The subject's input warnings as the fit stored them (any status; none stored: [])."""
-        return list((self.data or {}).get("input_warnings") or [])
+        """The subject's input warnings (any status): :func:`doc_input_warnings`."""
+        return doc_input_warnings(self.data or {})
 
     def gait(self) -> Gait | None:
         """The re-simulated gait (cached); None (with a note) if it cannot be simulated."""

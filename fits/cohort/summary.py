@@ -21,7 +21,7 @@ from ..fitting.metrics import GOOD_ERROR_PCT, SPATIOTEMPORAL_OUTPUTS, median_and
 from ..fitting.quality import quality_warnings
 from ..subjects.datasets import (DATA_PACKAGE, LAWS, THESIS_HEADLINE_LAW, THESIS_TABLES,
                                  stroke_subject_id, stroke_table, thesis_error_tables, thesis_errors)
-from .store import CohortStore, now_iso, write_json_atomic, write_text_atomic
+from .store import CohortStore, doc_input_warnings, now_iso, write_json_atomic, write_text_atomic
 from .cv import is_cv_variant
 from .variants import VARIANTS
 
@@ -174,7 +174,7 @@ def _variant_summary(variant: str, docs: Sequence[Mapping[str, Any]]) -> dict[st
             "symmetry": {n: _nan_none((sym.get(n) or {}).get("ratio")) for n in sym} if solved else None,
             "thesis_symmetry": thesis["symmetry"].get(sid),
             "quality_warnings": fit_quality(d) if solved else [],
-            "input_warnings": list(d.get("input_warnings") or []),
+            "input_warnings": doc_input_warnings(d),
         })
     with_thesis = [p["subject_id"] for p in per_subject if p["errors_pct"] and p["thesis_sim_pct"]]
     k_ratios = [p["k"]["ratio"] for p in per_subject if p["k"]]
