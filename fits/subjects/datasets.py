@@ -20,6 +20,8 @@ from typing import Any
 
 import pandas as pd
 
+from slipfit.models.plausibility import stride_of_targets
+
 from .subject import Subject
 from .targets import TARGET_KINDS
 
@@ -102,8 +104,9 @@ def _stroke_flags(r: pd.Series) -> tuple[list[str], dict[str, Any]]:
     sl = {"MP": r.step_length_m_LP_MP, "LP": r.step_length_m_MP_LP}
     # step j leading starts at TD of the other leg i: double support (i leading) + single support i
     step_time = {"MP": ds["LP"] + ss["LP"], "LP": ds["MP"] + ss["MP"]}
-    stride_time = step_time["MP"] + step_time["LP"]
-    implied = (sl["MP"] + sl["LP"]) / stride_time
+    length, stride_time, _ = stride_of_targets(
+        {"step_length": sl, "single_support": ss, "double_support": ds}, STROKE_LEGS)
+    implied = length / stride_time
     speed_dev = implied / r.speed_mps - 1.0
     cad_dev = {leg: 60.0 / step_time[leg] / r[f"cadence_spm_{leg}"] - 1.0 for leg in STROKE_LEGS}
     td = {"MP": r.td_angle_rad_MP, "LP": r.td_angle_rad_LP}
