@@ -132,9 +132,9 @@ STRIDE_SPEED_RATIO = Range(
     "stride_speed", "", None, 0.9, 1.1, None,
     "the walking speed of a periodic gait IS its stride length / stride time (SPEC sec. 6); a "
     "trial's mean speed and one stride's ratio differ only by the speed changes within the "
-    "trial, a few per cent (Schreiber & Moissenet 2019, 2014001_C5: the pelvis markers' 2.19 "
-    "m/s against the plate stride's 2.13 m/s, 2.6 %); beyond 10 % the numbers cannot describe "
-    "one gait (a typing or unit slip, values from different trials), no model can fit them all, "
+    "trial, a few per cent (the six Schreiber & Moissenet 2019 trials as ingested: 0.5-2.9 %, "
+    "e.g. 2014001_C5's pelvis markers 2.19 m/s, its stride 2.13 m/s); beyond 10 % the numbers "
+    "cannot describe one gait (a typing or unit slip, values from different trials), no model can fit them all, "
     "and a fit's errors and held-out predictions carry the contradiction")
 PEAK_FY_BW = Range(
     "peak_fy", "BW", 0.0, 0.5, 1.6, 3.0,
@@ -279,7 +279,8 @@ def stride_of_targets(targets: dict[str, Any], legs: Sequence[str]) -> tuple[flo
 
     def both(name: str) -> list[float] | None:
         v = targets.get(name)
-        if not isinstance(v, dict) or not all(isinstance(v.get(leg), (int, float)) for leg in legs):
+        if not isinstance(v, dict) or not all(isinstance(v.get(leg), (int, float))
+                                              and not isinstance(v.get(leg), bool) for leg in legs):
             return None
         return [float(v[leg]) for leg in legs]
 
@@ -451,8 +452,9 @@ def check_recording(subject: dict[str, Any], belt_speed_mps: float | None) -> li
 def check_subject_targets(targets: dict[str, Any], *, mass_kg: float, leg_length_m: float,
                           speed_mps: float | None, legs: Sequence[str]) -> list[Finding]:
     """The SI targets of a subject (SPEC section 9) against the ranges of walking: the walking
-    speed (Froude, and against the targets' own stride length / stride time), step lengths, times on one foot and steps at the walking speed, the peak
-    vertical force; and times that contradict each other (a phase longer than its stance)."""
+    speed (Froude, and against the targets' own stride length / stride time), step lengths,
+    times on one foot and steps at the walking speed, the peak vertical force; and times that
+    contradict each other (a phase longer than its stance)."""
     out: list[Finding] = []
 
     def per_leg(name: str) -> dict[str, float]:

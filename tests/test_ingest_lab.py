@@ -94,7 +94,10 @@ def test_two_plate_trial_matches_independent(lab, name, kind):
     f = lf.trial_facts(mot, xml, trc, mass)
     files = [mot, xml, trc] if kind == "mot" else [c3d]
     s = _quiet(ingest, files, mass)
-    Subject.from_dict(s)  # the ingest result is a valid SUBJECT as it is
+    subj = Subject.from_dict(s)  # the ingest result is a valid SUBJECT as it is
+    # a real trial's pelvis speed agrees with its own stride (within 3 %: speed = stride length /
+    # stride time holds for one walk up to the speed changes within it)
+    assert "stride_speed_unusual" not in [w["code"] for w in subj.warnings]
     T, P = s["targets"], s["provenance"]
     for foot in ("R", "L"):
         assert T["stance_time"][foot] == pytest.approx(f.stance[foot], rel=0.02)
