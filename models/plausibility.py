@@ -134,8 +134,9 @@ STRIDE_SPEED_RATIO = Range(
     "trial's mean speed and one stride's ratio differ only by the speed changes within the "
     "trial, a few per cent (the six Schreiber & Moissenet 2019 trials as ingested: 0.5-2.9 %, "
     "e.g. 2014001_C5's pelvis markers 2.19 m/s, its stride 2.13 m/s); beyond 10 % the numbers "
-    "cannot describe one gait (a typing or unit slip, values from different trials), no model can fit them all, "
-    "and a fit's errors and held-out predictions carry the contradiction")
+    "cannot describe one gait (a typing or unit slip, values from different trials), no "
+    "model can fit them all, and a fit's errors and held-out predictions carry the "
+    "contradiction")
 PEAK_FY_BW = Range(
     "peak_fy", "BW", 0.0, 0.5, 1.6, 3.0,
     "walking vertical GRF peaks at 1.0-1.3 BW per leg (Winter 2009; Chien et al., the thesis' heeled-gait data), "
