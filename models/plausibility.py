@@ -23,6 +23,8 @@ Checks
 :func:`check_belt_speed`     a treadmill belt speed (sign, size)
 :func:`check_cop_travel`     a recording's COP travel and step lengths (a treadmill recording
                              read without its belt speed)
+:func:`check_lift_off_leg`   a recording's leg length at lift-off against l0 (push-off beyond
+                             what a SLIP leg of one rest length reaches)
 :func:`check_recording`      all of the above on an ingested recording
 :func:`check_subject_targets` a subject's targets (speed, steps, times, peak force)
 :func:`check_gait_outputs`   a fitted gait's outputs (COP travel, touchdown angles, COM bounce)
@@ -137,6 +139,13 @@ STRIDE_SPEED_RATIO = Range(
     "cannot describe one gait (a typing or unit slip, values from different trials), no "
     "model can fit them all, and a fit's errors and held-out predictions carry the "
     "contradiction")
+LIFT_OFF_LEG_L0 = Range(
+    "lift_off_leg", "l0", None, None, 1.05, None,
+    "a SLIP leg lifts off at its rest length l0 (SPEC sec. 3), the COM-to-COP distance at "
+    "touchdown (eq. 4.1); a human leg is longer at lift-off after its push-off: 1.01-1.02 l0 in "
+    "five of the six Schreiber & Moissenet 2019 trials, 1.056 l0 in the fastest (2014001_C5, "
+    "2.19 m/s); beyond 5 % the stance carries the COM further than a leg of one rest length "
+    "reaches with the measured angles and COP travel, and a fit comes out slow or short-stepped")
 PEAK_FY_BW = Range(
     "peak_fy", "BW", 0.0, 0.5, 1.6, 3.0,
     "walking vertical GRF peaks at 1.0-1.3 BW per leg (Winter 2009; Chien et al., the thesis' heeled-gait data), "
@@ -320,6 +329,20 @@ def check_stride_speed(targets: dict[str, Any], speed_mps: float, legs: Sequence
                   "these values cannot all describe one gait")
 
 
+def check_lift_off_leg(lift_off_m: dict[str, float], leg_length_m: float) -> list[Finding]:
+    """Each foot's COM-to-COP distance at lift-off (m) against :data:`LIFT_OFF_LEG_L0`."""
+    out: list[Finding] = []
+    for foot, v in lift_off_m.items():
+        if isinstance(v, (int, float)) and math.isfinite(v):
+            field = f"provenance.leg_length.lift_off_per_leg_m.{foot}"
+            out += _judge(LIFT_OFF_LEG_L0, v / leg_length_m, field,
+                          f"the leg of {foot} at lift-off is {v:.3g} m", f" = {v / leg_length_m:.3g} "
+                          f"l0 (l0 = {leg_length_m:.3g} m at touchdown, eq. 4.1)",
+                          "a SLIP leg lifts off at l0: this stance's COM travel is beyond the "
+                          "model's reach at the measured angles")
+    return out
+
+
 def check_peak_force(peak_n: float, mass_kg: float, field: str, component: str = "fy") -> list[Finding]:
     """A peak force (N) of one stance against :data:`PEAK_FY_BW` (or :data:`PEAK_FX_BW`)."""
     bw = peak_n / (mass_kg * G)
@@ -447,6 +470,8 @@ def check_recording(subject: dict[str, Any], belt_speed_mps: float | None) -> li
     for leg, v in (tg.get("step_length") or {}).items():
         if isinstance(v, (int, float)) and math.isfinite(v):
             out += check_step_length(float(v), l0, f"targets.step_length.{leg}")
+    lift_off = ((subject.get("provenance") or {}).get("leg_length") or {}).get("lift_off_per_leg_m")
+    out += check_lift_off_leg(dict(lift_off or {}), l0)
     return out
 
 

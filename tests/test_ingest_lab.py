@@ -99,6 +99,10 @@ def test_two_plate_trial_matches_independent(lab, name, kind):
     # stride time holds for one walk up to the speed changes within it)
     assert "stride_speed_unusual" not in [w["code"] for w in subj.warnings]
     T, P = s["targets"], s["provenance"]
+    # the leg at lift-off (COM to COP) is not shorter than at touchdown (l0, eq. 4.1): the push-off
+    # lengthens it, by less than a tenth
+    lo = P["leg_length"]["lift_off_per_leg_m"]
+    assert lo and all(1.0 <= v / s["leg_length_m"] < 1.1 for v in lo.values())
     for foot in ("R", "L"):
         assert T["stance_time"][foot] == pytest.approx(f.stance[foot], rel=0.02)
     lead = f.leading

@@ -55,6 +55,19 @@ def test_reference_walking_passes():
     assert n_warned == 10
 
 
+def test_lift_off_leg_by_hand():
+    """A leg 11 % longer at lift-off than l0 is beyond a SLIP leg's reach; 2 % is a push-off;
+    an ingested recording is judged by the value its provenance holds."""
+    f = pl.check_lift_off_leg({"R": 1.0, "L": 0.92}, 0.9)
+    assert levels(f) == {"lift_off_leg_unusual": "warning"}
+    assert f[0].field.endswith("lift_off_per_leg_m.R") and "1.11 l0" in f[0].message
+    rec = {"mass_kg": 70.0, "leg_length_m": 0.9, "targets": {},
+           "provenance": {"leg_length": {"lift_off_per_leg_m": {"L": 1.0}}}}
+    assert [x.code for x in pl.check_recording(rec, None)] == ["lift_off_leg_unusual"]
+    rec["provenance"]["leg_length"]["lift_off_per_leg_m"] = {"L": 0.91}
+    assert pl.check_recording(rec, None) == []
+
+
 def test_stride_speed_by_hand():
     """speed = stride length / stride time (SPEC sec. 6): the targets' own stride, from whichever
     targets give it, against the walking speed; within 10 % nothing is said."""

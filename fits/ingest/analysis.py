@@ -467,6 +467,9 @@ def analyse_table(table, mass_kg: float, *, markers: pd.DataFrame | None = None,
                 xt, yt = np.interp(r_lo, t, x), np.interp(r_lo, t, y)
                 if np.isfinite(xt) and np.isfinite(yt):
                     rec["theta_lo"] = float(math.atan2(xt - cop[s.foot][toe[id(s)]], yt))
+                    # COM-to-COP distance at lift-off (eq. 4.1 at LO): a SLIP leg lifts off
+                    # at its rest length, a human one often longer (push-off)
+                    rec["leg_length_lo"] = float(math.hypot(xt - cop[s.foot][toe[id(s)]], yt))
         stance_rec.append((s, rec))
     # steps: keyed by the leading leg
     step_rec = []

@@ -259,7 +259,8 @@ def subject_from_analyses(analyses: list[dict], mass_kg: float, *, subject_id: s
         "mass_windows": [an["mass_windows"] for an in analyses],
         "leg_length": {"value_m": l0, "source": l0_src, "eq41_mean_m": l0_data,
                        "eq41_sd_m": l0_data_sd, "eq41_per_leg_m": l0_leg,
-                       "from_height_m": l0_height},
+                       "from_height_m": l0_height,
+                       "lift_off_per_leg_m": _per_leg(stances, "foot", "leg_length_lo", legs)[0]},
         "com": [{k: an["com"].get(k) for k in ("window", "valid", "offset_rms_m", "mean_vx",
                                               "mean_vx_from", "drift_removed", "height_mode",
                                               "leg_length_hint_m", "position_method", "pelvis")}
