@@ -278,6 +278,8 @@ def check_stance_travel(time_s: float, speed_mps: float, leg_length_m: float, fi
 
 #: Warnings that say a subject's data contradict each other (no gait can match them all).
 CONTRADICTION_WARNINGS = (warning_code(STRIDE_SPEED_RATIO),)
+#: Warnings that say a recording is beyond what the model can reach (a fit must miss somewhere).
+REACH_WARNINGS = (warning_code(LIFT_OFF_LEG_L0),)
 
 
 def stride_of_targets(targets: dict[str, Any], legs: Sequence[str]) -> tuple[float, float, str] | None:

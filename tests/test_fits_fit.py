@@ -231,6 +231,9 @@ def test_stroke_cohort_one_solution_per_subject():
         if max(six) > 20:
             reasons[s.id] = res.explain_errors()
             assert reasons[s.id], s.id
+            # a speed its own stride contradicts is named as a reason (the data cannot all be met)
+            if any(w["code"] == "stride_speed_unusual" for w in s.warnings):
+                assert "the data say why: stride_speed_unusual" in reasons[s.id], reasons[s.id]
     summary = err_sim_summary(tables, ["MP", "LP"])
     print("cohort:", summary["median_pct"], summary["share_below"], len(tables), "solved; td",
           float(np.median(td_err)), failed, reasons)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from slipfit.models.params import PARAM_SPECS, Params
+from slipfit.models.plausibility import CONTRADICTION_WARNINGS, REACH_WARNINGS
 from slipfit.models.status import Status
 
 from ..subjects.subject import Subject
@@ -117,6 +118,12 @@ class FitResult:
         flags = (self.subject.provenance or {}).get("flags") if self.subject.provenance else None
         if flags:
             parts.append("data flags: " + ", ".join(flags))
+        data = [w["code"] for w in self.subject.warnings if w["code"] in CONTRADICTION_WARNINGS]
+        data += [c for w in (self.subject.provenance or {}).get("warnings") or []
+                 if isinstance(w, str) for c in REACH_WARNINGS if w.startswith(f"[{c}]")]
+        if data:
+            parts.append("the data say why: " + ", ".join(data) + " (input_warnings, "
+                         "provenance.warnings; slipfit.models.plausibility)")
         return "; ".join(parts)
 
     @property
