@@ -19,14 +19,14 @@ A document found valid is remembered by an empty file in the cache folder's ``va
 (:func:`slipfit.models.diskcache.cache_subdir`), named by the SHA-256 of the schema as the live
 registries make it, this module's source and the document; a new process that meets the same
 document again (a second ``slipfit solve CASE.json``) does not import jsonschema (0.05-0.09 s).
-Only a process that has not imported jsonschema yet looks there; an invalid document is never
-remembered, so it is refused every time with its one line.
+Only the first :data:`MEMO_DOCUMENTS` validations of a process look there (a long run validates
+many documents, cheaply once the validator is built); an invalid document is never remembered,
+so it is refused every time with its one line.
 """
 from __future__ import annotations
 
 import hashlib
 import json
-import sys
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
@@ -216,7 +216,10 @@ def validate(instance: Any, name: str, *, where: str = "") -> None:
         prefixed to every path in the message.
     """
     plain = _plain(instance)
-    memo = _valid_marker(plain, name) if "jsonschema" not in sys.modules else None
+    memo = None
+    if _MEMO_LEFT[0] > 0:
+        _MEMO_LEFT[0] -= 1
+        memo = _valid_marker(plain, name)
     if memo is not None and memo.is_file():
         return
     errors = list(_validator(name).iter_errors(plain))
@@ -242,6 +245,10 @@ def _str_keys(v: Any) -> bool:
 
 #: Subfolder of the cache folder whose empty files name the documents found valid.
 VALID_KIND = "valid"
+#: How many validations of a process consult (and add to) ``valid/``: a command's few input
+#: documents (``slipfit solve``: the CASE and its solve options), not the many of a long run.
+MEMO_DOCUMENTS = 4
+_MEMO_LEFT = [MEMO_DOCUMENTS]
 
 
 @lru_cache(maxsize=1)
