@@ -3,7 +3,8 @@
 :func:`process_map` runs ``fn(item)`` for every item on a
 :class:`concurrent.futures.ProcessPoolExecutor` (``spawn`` start method, one BLAS/OpenMP thread
 per worker) and yields ``(index, result, error)`` as each finishes; on an interrupt (or any exit
-before the end) the queued tasks are cancelled and the worker processes it started are ended.
+before the end) the queued tasks are cancelled and the worker processes it started are ended; a
+worker whose parent is gone without ending it (killed) ends itself within a second.
 Used by the row-parallel solution map (:mod:`slipfit.ocp.solution_map`) and the cohort batches
 (:mod:`slipfit.fits.cohort.batch`).  ``fn`` and the items must pickle (module-level functions,
 plain data); scripts need the ``if __name__ == "__main__":`` guard (spawn).
@@ -26,6 +27,25 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not Linux
         return max(1, os.cpu_count() or 1)
+
+
+#: How often a worker checks that the process that started it is still there (s).
+PARENT_POLL_S = 1.0
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """Worker initializer: end this worker when its parent is gone (killed without the chance to
+    stop its pool, e.g. SIGKILL or a SIGTERM without handler), instead of running its queued
+    fits on for nobody; a daemon thread compares ``os.getppid()`` every :data:`PARENT_POLL_S`."""
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="slipfit-parent-watch", daemon=True).start()
 
 
 def terminate_pool(ex: ProcessPoolExecutor) -> None:
@@ -67,7 +87,8 @@ class ProcessPool:
 
     def _executor(self) -> ProcessPoolExecutor:
         if self._ex is None:
-            self._ex = ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn"))
+            self._ex = ProcessPoolExecutor(max_workers=self.workers, mp_context=get_context("spawn"),
+                                           initializer=_watch_parent, initargs=(os.getpid(),))
         return self._ex
 
     def _submit(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Future]:
