@@ -115,9 +115,10 @@ def test_ingest_dir_then_cohort_end_to_end(lab, tmp_path):
     assert all(n in report for n in names)
 
 
-def test_bad_trials_listed_rest_go_on(lab, tmp_path):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_bad_trials_listed_rest_go_on(lab, tmp_path, workers):
     """A trial whose plate is dead and a subject missing from META are listed with their reason;
-    the good trial is ingested."""
+    the good trial is ingested: the same in this process and on the package's process pool."""
     root = tmp_path / "lab"
     for sid in ("2014001", "2014004"):
         (root / sid).mkdir(parents=True)
@@ -142,7 +143,7 @@ def test_bad_trials_listed_rest_go_on(lab, tmp_path):
     mot.write_text("\n".join(lines[:k + 2] + rows) + "\n")
     meta = tmp_path / "meta.csv"
     meta.write_text("subjectID,mass,height\n2014001,67,1.66\n")
-    res = ingest_dir(root, meta, tmp_path / "out", workers=1, progress=False)
+    res = ingest_dir(root, meta, tmp_path / "out", workers=workers, progress=False)
     assert list(res.table["id"]) == ["2014001_C4_05"]
     bad = res.bad.set_index("trial")
     assert set(bad.index) == {"01", "02"}

@@ -27,9 +27,7 @@ Output (STUDY/)
 from __future__ import annotations
 
 import math
-import os
 import re
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -38,6 +36,7 @@ import numpy as np
 import pandas as pd
 
 from slipfit.models.jsonio import jsonable, write_json
+from slipfit.ocp.pool import default_workers, process_map
 
 
 #: Built-in trial pattern: the Schreiber & Moissenet (2019) layout.
@@ -178,6 +177,11 @@ def _ingest_one(trial: Trial, meta: Mapping[str, Any], options: Mapping[str, Any
         return trial.id, None, " ".join(str(exc).split())
 
 
+def _ingest_item(item: tuple) -> tuple[str, dict | None, str | None]:
+    """:func:`_ingest_one` of one ``(trial, meta, options, plot_dir)`` tuple (for the pool)."""
+    return _ingest_one(*item)
+
+
 def _row(subject: Mapping[str, Any], trial: Trial | None, condition_of: tuple[str, str] | None = None):
     from ..subjects.subject import Subject
     row = Subject.from_dict({k: v for k, v in subject.items() if k != "provenance"}).to_row()
@@ -293,7 +297,7 @@ def ingest_dir(folder, meta_csv, out, *, pattern: str = SCHREIBER_PATTERN, prefe
             results[tr.id] = (None, f"{tr.files[0]}: subject {tr.subject!r} has no row in {meta_csv}")
         else:
             todo.append(tr)
-    n_workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    n_workers = max(1, min(workers or default_workers(), len(todo) or 1))
     bar = tqdm(total=len(todo), desc="ingest", unit="trial", disable=not progress)
     if n_workers == 1:
         for tr in todo:
@@ -301,12 +305,14 @@ def ingest_dir(folder, meta_csv, out, *, pattern: str = SCHREIBER_PATTERN, prefe
             results[tid] = (subj, err)
             bar.update()
     else:
-        with ProcessPoolExecutor(max_workers=n_workers) as pool:
-            futs = {pool.submit(_ingest_one, tr, meta[tr.subject], options, plot_dir): tr for tr in todo}
-            for fut in as_completed(futs):
-                tid, subj, err = fut.result()
-                results[tid] = (subj, err)
-                bar.update()
+        items = [(tr, meta[tr.subject], options, plot_dir) for tr in todo]
+        for k, res, exc in process_map(_ingest_item, items, n_workers):
+            if exc is not None:  # the worker was lost or the result did not pickle
+                tr = todo[k]
+                res = (tr.id, None, f"{tr.files[0]}: {type(exc).__name__}: {exc}")
+            tid, subj, err = res
+            results[tid] = (subj, err)
+            bar.update()
     bar.close()
     rows, bad, good = [], [], {}
     for tr in trials:
