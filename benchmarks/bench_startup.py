@@ -2,16 +2,17 @@
 
 Run: ``python benchmarks/bench_startup.py [repeats]`` (default 3; medians are printed).  For each
 case (builtin:geyer_2006, a fixed COP; builtin:tan_3, an algebraic COP) and each repeat, with a new
-empty cache folder (``SLIPFIT_CACHE_DIR``): the ``slipfit solve`` command is run as a subprocess
-three times -- first (the NLP is built and stored), second (loaded), with ``SLIPFIT_CACHE_DIR=off``
--- and the wall times and the ratios second/first and off/first are printed; then, in another
-empty folder with ``SLIPFIT_CACHE_COMPILE=1``, a run that compiles the NLP and ``repeats`` runs
-that load the compiled library.  Then a probe
-process (the same solve through the Python API, timed inside) splits a cold and a warm run into:
-import, NLP (load or build + store), IPOPT solver creation (``nlpsol``), initial guess
-(``GaitProblem._walking_start``: the atlas start, or the apex-height scan), IPOPT, and the rest
-(verification by re-simulation, outputs, case parsing).  Also printed: ``import slipfit.commands.solve`` and an
-empty interpreter (``python -c pass``).  No assertions on time.
+empty cache folder (``SLIPFIT_CACHE_DIR``), the ``slipfit solve`` command as a subprocess: first
+(the NLP is built, stored, and left to a background compile), then, once that compile is done,
+second (the NLP and its compiled functions loaded: what a user's next run gets); "uncompiled" is
+the second run of a cache with ``SLIPFIT_CACHE_COMPILE=0`` and "off" a run with
+``SLIPFIT_CACHE_DIR=off``; the ratios second/first and second/uncompiled are the baseline
+comparisons.  Then a probe process (the same solve through the Python API, timed inside) splits a
+cold, a warm and a warm compiled run into: import, NLP (load or build + store), IPOPT solver
+creation (``nlpsol``), initial guess (``GaitProblem._walking_start``: the atlas start, or the
+apex-height scan), IPOPT, and the rest (verification by re-simulation, outputs, case parsing).
+Also printed: ``import slipfit.commands.solve`` and an empty interpreter (``python -c pass``).
+No assertions on time.
 
 Measured (CasADi 3.8.2, IPOPT/MUMPS, gcc; ``bench_startup.py 3``, medians, s; wall time, CPU
 time in brackets):
@@ -122,6 +123,14 @@ def _wall(argv: list[str], env: dict[str, str]) -> float:
     return _run(argv, env)[0]
 
 
+def _wait_for_compile(folder: str, limit_s: float = 300.0) -> float:
+    """Seconds until the background compile of ``folder``'s NLP cache is done (no marker left)."""
+    t = time.perf_counter()
+    while list(Path(folder, "nlp").glob("*.pending")) and time.perf_counter() - t < limit_s:
+        time.sleep(0.05)
+    return time.perf_counter() - t
+
+
 def _probe(name: str, env: dict[str, str]) -> dict:
     out = subprocess.run([sys.executable, "-c", PROBE, name], env=env, capture_output=True,
                          text=True, check=True)
@@ -141,19 +150,29 @@ def main(repeats: int = 3) -> None:
         print("note: PYTHONDONTWRITEBYTECODE is set: without .pyc files every process compiles "
               "slipfit's sources again (about 0.1 s of each run)")
     print("\nwall time, s (CPU time user + system in brackets: the machine may be shared)")
-    print(f"{'case':12s} {'first':>13s} {'second':>13s} {'off':>13s} {'second/first':>13s} "
-          f"{'off/first':>10s}")
+    print("first: a new cache; second: the next run, once the first one's background compile is "
+          "done (the default); uncompiled: the second run with SLIPFIT_CACHE_COMPILE=0; off: no "
+          "cache")
+    print(f"{'case':12s} {'first':>13s} {'second':>13s} {'uncompiled':>13s} {'off':>13s} "
+          f"{'second/first':>13s} {'second/uncompiled':>18s}")
     splits = {}
     for name in CASES:
-        runs: dict[str, list[tuple[float, float]]] = {"first": [], "second": [], "off": []}
+        runs: dict[str, list[tuple[float, float]]] = {k: [] for k in (
+            "first", "second", "uncompiled", "off", "bytecode")}
+        compiling = []
         env0.pop("SLIPFIT_CACHE_COMPILE", None)
+        argv = _command() + ["solve", f"builtin:{name}"]
         for _ in range(repeats):
             with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:
                 env = {**env0, "SLIPFIT_CACHE_DIR": d}
-                argv = _command() + ["solve", f"builtin:{name}"]
                 runs["first"].append(_run(argv, env))
+                compiling.append(_wait_for_compile(d))
                 runs["second"].append(_run(argv, env))
-                runs["off"].append(_run(argv, {**env0, "SLIPFIT_CACHE_DIR": "off"}))
+            with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:
+                env = {**env0, "SLIPFIT_CACHE_DIR": d, "SLIPFIT_CACHE_COMPILE": "0"}
+                _run(argv, env)
+                runs["uncompiled"].append(_run(argv, env))
+            runs["off"].append(_run(argv, {**env0, "SLIPFIT_CACHE_DIR": "off"}))
         with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:
             env = {**env0, "SLIPFIT_CACHE_DIR": d}
             splits[name] = [_probe(name, env), _probe(name, env)]
@@ -161,27 +180,22 @@ def main(repeats: int = 3) -> None:
             env = {**env0, "SLIPFIT_CACHE_DIR": d, "SLIPFIT_CACHE_COMPILE": "1"}
             _probe(name, env)
             splits[name].append(_probe(name, env))
-        with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d:  # compiled (once)
-            env = {**env0, "SLIPFIT_CACHE_DIR": d, "SLIPFIT_CACHE_COMPILE": "1"}
-            argv = _command() + ["solve", f"builtin:{name}"]
-            compiling = _run(argv, env)
-            runs["compiled"] = [_run(argv, env) for _ in range(repeats)]
         with tempfile.TemporaryDirectory(prefix="slipfit-bench-cache-") as d, \
                 tempfile.TemporaryDirectory(prefix="slipfit-bench-pyc-") as pyc:
             # Python's default: bytecode written once and read by later processes (in a
             # temporary PYTHONPYCACHEPREFIX, so the source tree is left as it is)
             env = {**env0, "SLIPFIT_CACHE_DIR": d, "PYTHONPYCACHEPREFIX": pyc}
             env.pop("PYTHONDONTWRITEBYTECODE", None)
-            argv = _command() + ["solve", f"builtin:{name}"]
             _run(argv, env)
+            _wait_for_compile(d)
             runs["bytecode"] = [_run(argv, env) for _ in range(repeats)]
         m = {k: statistics.median(w for w, _ in v) for k, v in runs.items()}
         c = {k: statistics.median(u for _, u in v) for k, v in runs.items()}
-        cols = " ".join(f"{m[k]:6.2f} ({c[k]:4.2f})" for k in ("first", "second", "off"))
-        print(f"{name:12s} {cols} {m['second'] / m['first']:13.2f} {m['off'] / m['first']:10.2f}"
-              f"   compiled {m['compiled']:.2f} ({c['compiled']:.2f}), "
-              f"{m['compiled'] / m['first']:.2f} of first; the compiling run {compiling[0]:.1f}")
-        print(f"{'':12s} second run with bytecode cached (Python's default): {m['bytecode']:.2f} "
+        cols = " ".join(f"{m[k]:6.2f} ({c[k]:4.2f})" for k in ("first", "second", "uncompiled", "off"))
+        print(f"{name:12s} {cols} {m['second'] / m['first']:13.2f} "
+              f"{m['second'] / m['uncompiled']:18.2f}")
+        print(f"{'':12s} the background compile ended {statistics.median(compiling):.1f} s after the "
+              f"first run; second run with bytecode cached (Python's default): {m['bytecode']:.2f} "
               f"({c['bytecode']:.2f}), {m['bytecode'] / m['second']:.2f} of second")
     print(f"\n{'split (probe), s':19s} {'import':>6s} {'nlp':>6s} {'':6s} {'nlpsol':>6s} {'start':>5s} "
           f"{'ipopt':>6s} {'rest':>5s}  status")

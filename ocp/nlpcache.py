@@ -24,14 +24,19 @@ cache was not used (``nlp.cache_note``, which the solve adds to the result's not
 :data:`slipfit.models.diskcache.MAX_BYTES` the least recently used entries are removed when one is stored; the folder can
 be deleted at any time.
 
-Compiled entries (``SLIPFIT_CACHE_COMPILE=1``, opt-in): the C code of the functions IPOPT
-evaluates (CasADi's code generation) is compiled once with the C compiler (``$CC``, ``cc`` or
-``gcc``) into ``nlp-<hash>.so`` beside the entry; later processes create the solver from the
-library in 1-2 ms instead of deriving it again (0.05-0.2 s).  Compiling takes 3-9 s (``-O0``),
-which is why it is not the default; no compiler, or a failing one, is a note, never an error.
+Compiled entries: the C code of the functions IPOPT evaluates (CasADi's code generation) is
+compiled once with the C compiler (``$CC``, ``cc`` or ``gcc``) into ``nlp-<hash>.so`` beside the
+entry; later processes create the solver from the library in 1-2 ms instead of deriving it again
+(0.05-0.2 s).  Compiling takes 3-9 s (``-O0``), so it is asked for (:func:`compile_mode`):
+``SLIPFIT_CACHE_COMPILE=1`` compiles in the process that stores or first loads the entry;
+``background`` leaves it to a detached process (``python -m slipfit.ocp.nlpcache PENDING``), so
+this run does not wait and the next one finds the library; ``0`` never compiles.  Unset, the mode
+is :data:`DEFAULT_COMPILE` ("off"; the ``slipfit solve`` command makes it "background", where a
+new process per solve is the use).  No compiler, or a failing one, is a note, never an error.
 """
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -52,9 +57,19 @@ from slipfit.models.laws import BUILTIN_COP_LAWS, BUILTIN_TOUCHDOWN_LAWS
 #: Version of the entry format (part of the key).
 FORMAT = 1
 
-#: ``SLIPFIT_CACHE_COMPILE=1``: also compile a stored NLP's functions with the C compiler
-#: (``$CC``, else ``cc``/``gcc``), once, when the entry is stored or first loaded.
+#: Whether and where a stored NLP's functions are compiled with the C compiler (``$CC``, else
+#: ``cc``/``gcc``), once per entry: see :func:`compile_mode`.
 COMPILE_VAR = "SLIPFIT_CACHE_COMPILE"
+
+#: :data:`COMPILE_VAR`'s values, by mode.
+COMPILE_VALUES = {"now": ("1", "yes", "on", "true", "now"), "background": ("background",),
+                  "off": ("0", "no", "off", "false")}
+
+#: The mode when :data:`COMPILE_VAR` is unset (:func:`set_default_compile`).
+DEFAULT_COMPILE = "off"
+
+#: A background compile whose marker is older than this (s) is taken as dead and started again.
+PENDING_S = 600.0
 
 
 def cache_dir() -> Path | None:
@@ -86,11 +101,30 @@ def structure_key(structure: dict[str, Any]) -> dict[str, Any]:
             "source": source_fingerprint(), **structure}
 
 
+def set_default_compile(mode: str) -> None:
+    """Make ``mode`` ("now", "background" or "off") this process's compile mode where
+    :data:`COMPILE_VAR` is unset (the ``slipfit solve`` command: "background")."""
+    global DEFAULT_COMPILE
+    if mode not in COMPILE_VALUES:
+        raise ValueError(f"compile mode {mode!r} is not one of {sorted(COMPILE_VALUES)}")
+    DEFAULT_COMPILE = mode
+
+
+def compile_mode() -> tuple[str, str | None]:
+    """``(mode, note)``: "now", "background" or "off" from :data:`COMPILE_VAR` (unset:
+    :data:`DEFAULT_COMPILE`); a value it does not know is "off" with a note naming it."""
+    value = os.environ.get(COMPILE_VAR, "").strip().lower()
+    if not value:
+        return DEFAULT_COMPILE, None
+    for mode, values in COMPILE_VALUES.items():
+        if value in values:
+            return mode, None
+    return "off", (f"not compiled ({COMPILE_VAR}={os.environ[COMPILE_VAR]!r} is not 1, "
+                   f"background or 0)")
+
+
 def c_compiler() -> str | None:
-    """The C compiler for compiled entries when ``SLIPFIT_CACHE_COMPILE`` asks for them and one
-    is installed (``$CC``, else ``cc``, else ``gcc``), else None."""
-    if os.environ.get(COMPILE_VAR, "").strip().lower() not in ("1", "yes", "on", "true"):
-        return None
+    """The C compiler for compiled entries (``$CC``, else ``cc``, else ``gcc``), or None."""
     for name in (os.environ.get("CC", "").strip(), "cc", "gcc"):
         path = shutil.which(name) if name else None
         if path:
@@ -114,14 +148,27 @@ def compiled_library(folder: Path, key: dict[str, Any]) -> Path | None:
     return None
 
 
-def compile_nlp(folder: Path, key: dict[str, Any], nlp: Any, cc: str) -> Path:
-    """Generate the C code of ``nlp``'s IPOPT functions and compile it with ``cc`` into the
-    entry's library (``-O0``: 3-5 s for builtin:geyer_2006; ``-O1`` took 11 s for a solve only
-    20 % faster).  OSError or CalledProcessError when it cannot."""
+def oracle_functions(nlp_fn: ca.Function) -> list[ca.Function]:
+    """The functions IPOPT evaluates for the NLP ``nlp_fn`` (inputs ``x``, ``p``; outputs ``f``,
+    ``g``: the first of a stored entry's functions): the oracle itself, then the objective,
+    constraints and derivatives as :func:`casadi.nlpsol` derives them (what a compiled library
+    holds)."""
+    x, p = nlp_fn.sx_in(0), nlp_fn.sx_in(1)
+    f, g = nlp_fn(x, p)
+    s = ca.nlpsol("gait", "ipopt", {"x": x, "p": p, "f": f, "g": g},
+                  {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"})
+    return [s.oracle()] + [s.get_function(n) for n in s.get_function()]
+
+
+def compile_nlp(folder: Path, key: dict[str, Any], nlp_fn: ca.Function, cc: str) -> Path:
+    """Generate the C code of the IPOPT functions of ``nlp_fn`` (:func:`oracle_functions`) and
+    compile it with ``cc`` into the entry's library (``-O0``: 3-5 s for builtin:geyer_2006;
+    ``-O1`` took 11 s for a solve only 20 % faster).  OSError or CalledProcessError when it
+    cannot."""
     lib, digest = _library_paths(folder, key)
     with tempfile.TemporaryDirectory(prefix=".compile-", dir=folder) as tmp:
         cg = ca.CodeGenerator("nlp.c")
-        for fn in nlp.oracle_functions():
+        for fn in oracle_functions(nlp_fn):
             cg.add(fn)
         source = cg.generate(tmp + os.sep)
         out = Path(tmp) / "nlp.so"
@@ -132,21 +179,74 @@ def compile_nlp(folder: Path, key: dict[str, Any], nlp: Any, cc: str) -> Path:
     return lib
 
 
+def _pending_path(folder: Path, key: dict[str, Any]) -> Path:
+    return _library_paths(folder, key)[0].with_suffix(".so.pending")
+
+
+def start_background_compile(folder: Path, key: dict[str, Any], cc: str) -> str | None:
+    """Leave compiling ``key``'s entry to a detached process (``python -m slipfit.ocp.nlpcache
+    PENDING``, its own session, no output), unless one is already at it (a marker file younger
+    than :data:`PENDING_S` holds the key); a note when it cannot be started."""
+    pending = _pending_path(folder, key)
+    try:
+        if pending.exists() and time.time() - pending.stat().st_mtime < PENDING_S:
+            return None
+        pending.unlink(missing_ok=True)
+        fd = os.open(pending, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+    except FileExistsError:  # another process started it just now
+        return None
+    except OSError as exc:
+        return f"not compiled (cannot write {pending}: {exc.strerror or exc})"
+    with os.fdopen(fd, "w") as fh:
+        json.dump(key, fh)
+    env = {**os.environ, COMPILE_VAR: "0", "CC": cc}
+    try:
+        subprocess.Popen([sys.executable, "-m", "slipfit.ocp.nlpcache", str(pending)], env=env,
+                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL, start_new_session=True)
+    except OSError as exc:
+        pending.unlink(missing_ok=True)
+        return f"not compiled (cannot start the background compile: {exc.strerror or exc})"
+    return None
+
+
+def compile_pending(pending: Path) -> Path:
+    """Compile the entry whose key the marker ``pending`` holds (what
+    :func:`start_background_compile` leaves to a new process); the marker is removed after.
+    The library's path; CacheMiss, OSError or CalledProcessError when it cannot."""
+    pending = Path(pending)
+    try:
+        key = json.loads(pending.read_text())
+        cc = c_compiler()
+        if cc is None:
+            raise OSError("no C compiler")
+        functions, _ = load(pending.parent, key)
+        return compile_nlp(pending.parent, key, functions[0], cc)
+    finally:
+        pending.unlink(missing_ok=True)
+
+
 def _use_compiled(folder: Path, key: dict[str, Any], nlp: Any) -> str | None:
-    """Attach the entry's compiled library to ``nlp`` (compiling it first when asked and
-    possible); a note when compiling failed."""
+    """Attach the entry's compiled library to ``nlp``; without one, compile it now or start a
+    background compile when :func:`compile_mode` asks and a compiler is there.  A note when
+    compiling failed or was not possible."""
     lib = compiled_library(folder, key)
-    cc = c_compiler() if lib is None else None
-    if cc is not None:
-        try:
-            lib = compile_nlp(folder, key, nlp, cc)
-        except (OSError, subprocess.SubprocessError) as exc:
-            err = getattr(exc, "stderr", None) or b""
-            detail = (err.decode(errors="replace").strip().splitlines() or [str(exc)])[-1]
-            return f"not compiled ({type(exc).__name__}: {detail})"
-    if lib is not None:
-        nlp.compiled = str(lib)
-        nlp._solvers = {}  # a solver derived before compiling is replaced by the library's
+    if lib is None:
+        mode, note = compile_mode()
+        cc = c_compiler() if mode != "off" else None
+        if mode == "background" and cc is not None:
+            return start_background_compile(folder, key, cc)
+        if mode == "now" and cc is not None:
+            try:
+                lib = compile_nlp(folder, key, nlp.export()[0][0], cc)
+            except (OSError, subprocess.SubprocessError) as exc:
+                err = getattr(exc, "stderr", None) or b""
+                detail = (err.decode(errors="replace").strip().splitlines() or [str(exc)])[-1]
+                return f"not compiled ({type(exc).__name__}: {detail})"
+        if lib is None:
+            return note
+    nlp.compiled = str(lib)
+    nlp._solvers = {}  # a solver derived before compiling is replaced by the library's
     return None
 
 
@@ -208,3 +308,10 @@ def cached_nlp(structure: dict[str, Any] | None, build: Callable[[], Any],
         ([f"NLP cache: {compile_note}"] if compile_note else [])
     nlp.cache_note = "; ".join(notes) or None
     return nlp
+
+
+if __name__ == "__main__":  # the background compile: python -m slipfit.ocp.nlpcache PENDING
+    try:
+        compile_pending(Path(sys.argv[1]))
+    except (CacheMiss, OSError, ValueError, subprocess.SubprocessError):
+        sys.exit(1)

@@ -665,15 +665,9 @@ class GaitNLP:
         return self._solvers[key]
 
     #: A shared library of this NLP's functions and derivatives compiled from CasADi's C code
-    #: (:func:`slipfit.ocp.nlpcache.compile_nlp`); when set, :meth:`solver` loads IPOPT's
-    #: functions from it instead of deriving them again.
+    #: (:func:`slipfit.ocp.nlpcache.compile_nlp` of :meth:`export`'s ``nlp``); when set,
+    #: :meth:`solver` loads IPOPT's functions from it instead of deriving them again.
     compiled: str | None = None
-
-    def oracle_functions(self) -> list[ca.Function]:
-        """The functions IPOPT evaluates (the NLP ``nlp`` itself, objective, constraints and their
-        derivatives), as :func:`casadi.nlpsol` derives them: what a compiled library holds."""
-        s = self.solver()
-        return [s.oracle()] + [s.get_function(n) for n in s.get_function()]
 
     def parameter_vector(self, params, gait_value: float,
                          hook_values: dict[Hashable, Any] | None = None) -> np.ndarray:

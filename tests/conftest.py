@@ -29,7 +29,7 @@ os.environ["SLIPFIT_ATLAS_DIR"] = "off"
 _NLP_CACHE_DIR = tempfile.mkdtemp(prefix="slipfit-test-nlp-cache-")
 os.environ["SLIPFIT_CACHE_DIR"] = _NLP_CACHE_DIR  # never the user's ~/.cache (subprocesses too)
 atexit.register(shutil.rmtree, _NLP_CACHE_DIR, True)
-os.environ.pop("SLIPFIT_CACHE_COMPILE", None)  # compiled NLPs only in the tests that ask for them
+os.environ["SLIPFIT_CACHE_COMPILE"] = "0"  # compiled NLPs only in the tests that ask for them (subprocesses too)
 
 for _helper in ("_slip_synth", "_fit_synth", "_lab_facts", "_indep_walker", "_cohort_subjects", "_coverage"):
     _register_helper(_helper)

@@ -3,6 +3,7 @@ gait as a freshly built one, in this process and in a new one; corrupt entries, 
 folder, another CasADi version and a disabled cache all fall back to building."""
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -178,15 +179,57 @@ def test_a_compiled_entry_solves_as_the_expression_graph(cache, monkeypatch):
     assert stored.build_info["compiled"] and stored.build_info["source"] == "built"
     assert loaded.build_info["compiled"] and loaded.build_info["source"] == "cache"
     assert loaded.compiled and loaded.compiled.endswith(".so") and loaded.cache_note is None
+    _assert_same_solve(case, plain, loaded)
+
+
+def _assert_same_solve(case, plain, other):
+    """IPOPT from one start on both NLPs: the same status and the same solution."""
     p = plain.parameter_vector(case.params, case.gait_value)
     x0 = np.clip(np.full(plain.lbx.size, 0.5), plain.lbx, plain.ubx)
     sols = []
-    for nlp in (plain, loaded):
+    for nlp in (plain, other):
         s = nlp.solver()
         sol = s(x0=x0, p=p, lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
         sols.append((s.stats()["return_status"], np.array(sol["x"]).ravel()))
     assert sols[0][0] == sols[1][0]
     np.testing.assert_allclose(sols[1][1], sols[0][1], rtol=0, atol=1e-7)
+
+
+@pytest.mark.skipif(not any(shutil.which(c) for c in ("cc", "gcc")), reason="no C compiler")
+def test_a_background_compile_serves_the_next_process(cache, monkeypatch):
+    """SLIPFIT_CACHE_COMPILE=background: storing an entry does not compile it in this process
+    but leaves a marker and a detached compile; a second store of the same key while it runs
+    starts none; once the library is there, a load uses it and solves as the expression graph."""
+    import time
+
+    monkeypatch.setenv("SLIPFIT_CACHE_DIR", "off")
+    case, plain = _plain_nlp([2, 2, 2])
+    monkeypatch.setenv("SLIPFIT_CACHE_DIR", str(cache.parent))
+    monkeypatch.setenv("SLIPFIT_CACHE_COMPILE", "background")
+    _, stored = _plain_nlp([2, 2, 2])
+    assert stored.compiled is None and stored.cache_note is None
+    pending = list(cache.glob("nlp-*.so.pending"))
+    assert len(pending) == 1
+    key = json.loads(pending[0].read_text())
+    assert nlpcache.entry_paths(cache, key)[0].exists()  # the marker holds the entry's key
+    started = pending[0].stat().st_mtime_ns
+    assert nlpcache.start_background_compile(cache, key, "cc") is None
+    assert pending[0].stat().st_mtime_ns == started  # one is running: none started again
+    deadline = time.monotonic() + 300
+    while pending[0].exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not pending[0].exists(), "the background compile did not finish in 300 s"
+    assert len(list(cache.glob("nlp-*.so"))) == 1
+    _, loaded = _plain_nlp([2, 2, 2])
+    assert loaded.build_info["source"] == "cache" and loaded.compiled
+    _assert_same_solve(case, plain, loaded)
+
+
+def test_an_unknown_compile_value_is_a_note(cache, monkeypatch):
+    monkeypatch.setenv("SLIPFIT_CACHE_COMPILE", "sometimes")
+    _, nlp = _plain_nlp([2, 2, 2])
+    assert nlp.compiled is None and "SLIPFIT_CACHE_COMPILE='sometimes'" in nlp.cache_note
+    assert not list(cache.glob("nlp-*.so*"))
 
 
 def test_a_failing_compiler_is_a_note(cache, monkeypatch):
@@ -217,3 +260,30 @@ def test_pruning_removes_the_least_recently_used_entries(cache):
     assert removed == [n for _, n in oldest_first[:len(removed)]] and recent not in removed
     assert sum(p.stat().st_size for p in cache.glob("nlp-*")) <= sizes // 2
     assert _plain_nlp([2, 2, 2])[1].build_info["source"] == "cache"
+
+
+@pytest.mark.skipif(not any(shutil.which(c) for c in ("cc", "gcc")), reason="no C compiler")
+def test_the_solve_command_compiles_in_the_background_by_default(tmp_path):
+    """``slipfit solve`` with SLIPFIT_CACHE_COMPILE unset stores the NLP and leaves it to a
+    background compile; the next run loads the library and returns the same RESULT."""
+    import time
+
+    env = {**os.environ, "SLIPFIT_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop("SLIPFIT_CACHE_COMPILE")
+    results = []
+    for k in range(2):
+        out = tmp_path / f"r{k}.json"
+        r = subprocess.run([sys.executable, "-m", "slipfit", "solve", "builtin:geyer_2006",
+                            "--out", str(out)], env=env, capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        results.append(json.loads(out.read_text()))
+        deadline = time.monotonic() + 300
+        while list((tmp_path / "cache" / "nlp").glob("*.pending")) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert len(list((tmp_path / "cache" / "nlp").glob("nlp-*.so"))) == 1
+    first, second = results
+    assert first["status"] == second["status"] == "solved"
+    for name, values in first["outputs"].items():
+        for leg, value in (values.items() if isinstance(values, dict) else [(None, values)]):
+            other = second["outputs"][name] if leg is None else second["outputs"][name][leg]
+            assert other == pytest.approx(value, rel=1e-7, abs=1e-9), (name, leg)

@@ -13,8 +13,12 @@ from .common import EXIT_FAILED, EXIT_OK, InvalidInput, check_output_file, load_
 
 def run(args: argparse.Namespace) -> int:
     """Solve the CASE of ``args``; exit 0 solved, 1 not solved, 2 invalid input."""
+    from slipfit.ocp import nlpcache
     from slipfit.ocp.solve import MESH_LIMITS, solve
 
+    # one process per solve: a newly stored NLP is compiled in the background for the next run
+    # (SLIPFIT_CACHE_COMPILE overrides: 1 now, 0 never)
+    nlpcache.set_default_compile("background")
     if args.out:
         check_output_file(args.out)
     if args.intervals is not None and not MESH_LIMITS[0] <= args.intervals <= MESH_LIMITS[1]:
