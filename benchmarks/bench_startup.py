@@ -42,6 +42,15 @@ time in brackets):
     Before the atlas (the apex-height scan as the start; machine loaded): geyer_2006 second run
     0.86 s, tan_3 1.24 s; start 0.33 and 0.62 s.
 
+    With the background compile as ``slipfit solve``'s default (2026-12-25, the second run once
+    the first run's compile is done, 12 interleaved pairs against a cache with
+    ``SLIPFIT_CACHE_COMPILE=0``, medians; ``python -c pass`` 0.03-0.05 s): geyer_2006 0.445 s
+    against 0.555 s uncompiled, tan_3 0.52 against 0.65 s (PYTHONDONTWRITEBYTECODE set); with
+    bytecode cached tan_3 0.43 against 0.565 s, geyer_2006 0.51 against 0.49 s (a noisy run:
+    0.36-0.38 s when quiet; median ratio of the pairs 0.81).  The compile ended 5.0 and 7.7 s
+    after the first run.  Of ``import slipfit.commands.solve`` (0.19 s), Python 3.11 building
+    slipfit's 40 dataclasses is 62 ms.
+
 (With PYTHONDONTWRITEBYTECODE=1, as in this sandbox, each run is ~0.1 s longer: slipfit's sources
 are compiled in every process.)  "nlp" of a cold run includes storing the entry.  The cache turns
 the NLP transcription (0.05-0.1 s) into a 0.01-0.03 s load; the IPOPT solver is still created in

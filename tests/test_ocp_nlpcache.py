@@ -287,3 +287,30 @@ def test_the_solve_command_compiles_in_the_background_by_default(tmp_path):
         for leg, value in (values.items() if isinstance(values, dict) else [(None, values)]):
             other = second["outputs"][name] if leg is None else second["outputs"][name][leg]
             assert other == pytest.approx(value, rel=1e-7, abs=1e-9), (name, leg)
+
+
+def test_solvers_of_other_options_reuse_the_first_ones_derivatives(monkeypatch):
+    """A second IPOPT option set of one NLP takes the first solver's gradient, Jacobian and
+    Hessian (the very Functions, not derived again); a solver that derives them afresh has the
+    same graphs and, from the same start with the same options, the same solution."""
+    monkeypatch.setenv("SLIPFIT_CACHE_DIR", "off")
+    case, nlp = _plain_nlp([3, 3, 3])
+    first = nlp.solver()
+    other = nlp.solver(ipopt={"max_iter": 250})
+    fresh = ca.nlpsol("fresh", "ipopt", {"x": nlp.x, "p": nlp.p, "f": nlp.f, "g": nlp.g},
+                      {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"})
+    for fn in nlp.DERIVATIVES.values():
+        assert hash(other.get_function(fn)) == hash(first.get_function(fn))
+        assert hash(fresh.get_function(fn)) != hash(first.get_function(fn))
+        assert fresh.get_function(fn).serialize() == first.get_function(fn).serialize()
+    p = nlp.parameter_vector(case.params, case.gait_value)
+    x0 = np.clip(np.full(nlp.lbx.size, 0.5), nlp.lbx, nlp.ubx)
+    nlp._solvers = {}  # the same option set as the only solver: it derives its own
+    derived = nlp.solver(ipopt={"max_iter": 250})
+    assert hash(derived.get_function("nlp_hess_l")) != hash(first.get_function("nlp_hess_l"))
+    bounds = dict(lbx=nlp.lbx, ubx=nlp.ubx, lbg=nlp.lbg, ubg=nlp.ubg)
+    a = other(x0=x0, p=p, **bounds)
+    b = derived(x0=x0, p=p, **bounds)
+    assert other.stats()["return_status"] == derived.stats()["return_status"]
+    assert other.stats()["iter_count"] == derived.stats()["iter_count"]
+    np.testing.assert_allclose(np.array(a["x"]).ravel(), np.array(b["x"]).ravel(), rtol=0, atol=1e-9)
