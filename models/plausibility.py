@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Iterable, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -187,6 +187,12 @@ class PlausibilityError(InputError):
         super().__init__(finding.message + (f" (and {more} more problem(s))" if more else ""),
                          finding.field)
         self.finding = finding
+
+
+def warning_text(warnings: Iterable[Mapping[str, str]]) -> str:
+    """``"[code] message; [code] message"``: warnings (``Finding.to_dict()``) as one line, the form
+    ingested subjects keep in ``provenance.warnings`` and every listing prints."""
+    return "; ".join(f"[{w['code']}] {w['message']}" for w in warnings)
 
 
 def raise_errors(findings: Iterable[Finding]) -> list[dict[str, str]]:

@@ -226,8 +226,9 @@ def compile_pending(pending: Path) -> Path:
         pending.unlink(missing_ok=True)
 
 
-def _use_compiled(folder: Path, key: dict[str, Any], nlp: Any) -> str | None:
-    """Attach the entry's compiled library to ``nlp``; without one, compile it now or start a
+def _use_compiled(folder: Path, key: dict[str, Any], nlp: Any, nlp_fn: ca.Function) -> str | None:
+    """Attach the entry's compiled library to ``nlp`` (whose stored ``nlp`` Function is
+    ``nlp_fn``, the first of its entry's functions); without one, compile it now or start a
     background compile when :func:`compile_mode` asks and a compiler is there.  A note when
     compiling failed or was not possible."""
     lib = compiled_library(folder, key)
@@ -238,7 +239,7 @@ def _use_compiled(folder: Path, key: dict[str, Any], nlp: Any) -> str | None:
             return start_background_compile(folder, key, cc)
         if mode == "now" and cc is not None:
             try:
-                lib = compile_nlp(folder, key, nlp.export()[0][0], cc)
+                lib = compile_nlp(folder, key, nlp_fn, cc)
             except (OSError, subprocess.SubprocessError) as exc:
                 err = getattr(exc, "stderr", None) or b""
                 detail = (err.decode(errors="replace").strip().splitlines() or [str(exc)])[-1]
@@ -281,7 +282,7 @@ def cached_nlp(structure: dict[str, Any] | None, build: Callable[[], Any],
         except (ValueError, KeyError, TypeError, IndexError) as exc:
             note = f"stored entry does not fit ({type(exc).__name__}: {exc})"
         else:
-            compile_note = _use_compiled(folder, key, nlp)
+            compile_note = _use_compiled(folder, key, nlp, functions[0])
             nlp.build_info = {"source": "cache", "seconds": time.perf_counter() - t0,
                               "compiled": nlp.compiled is not None}
             nlp.cache_note = f"NLP cache: {compile_note}" if compile_note else None
@@ -302,7 +303,7 @@ def cached_nlp(structure: dict[str, Any] | None, build: Callable[[], Any],
     except ValueError:  # a layout JSON cannot hold: not stored, nothing wrong
         pass
     else:
-        compile_note = _use_compiled(folder, key, nlp)
+        compile_note = _use_compiled(folder, key, nlp, functions[0])
     nlp.build_info.update(save_seconds=time.perf_counter() - t1, compiled=nlp.compiled is not None)
     notes = ([f"NLP cache not used ({note}): the NLP was built"] if note else []) + \
         ([f"NLP cache: {compile_note}"] if compile_note else [])

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from slipfit.fits.ingest.pipeline import ingest, write_subject
 from slipfit.fits.ingest.io import IngestWarning
+from slipfit.models.plausibility import warning_text
 
 from . import HELP
 from .common import InvalidInput, check_output_file
@@ -70,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise InvalidInput(str(exc)) from None
     notes = subject["provenance"]["warnings"]
-    notes += [f"[{w['code']}] {w['message']}" for w in found]
+    notes += [warning_text([w]) for w in found]
     write_subject(subject, out)
     msg = (f"wrote {out}: {len(subject['targets'])} targets, legs {subject['legs']}, "
            f"{len(subject['provenance']['missing'])} missing, "

@@ -15,6 +15,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from slipfit.models.plausibility import warning_text
 from slipfit.models.status import Status
 
 from ..fitting.metrics import GOOD_ERROR_PCT, SPATIOTEMPORAL_OUTPUTS, median_and_share
@@ -290,8 +291,7 @@ def _md_variant(s: Mapping[str, Any]) -> list[str]:
         n_ok = sum(p["status"] == Status.SOLVED for p in s["per_subject"])
         lines += ["", f"quality warnings ({len(warned)} of {n_ok} solved fits; "
                       f"slipfit.fits.fitting.quality):", ""]
-        lines += [f"- {p['subject_id']}: " + "; ".join(f"[{w['code']}] {w['message']}"
-                                                       for w in p["quality_warnings"]) for p in warned]
+        lines += [f"- {p['subject_id']}: {warning_text(p['quality_warnings'])}" for p in warned]
     lines += _input_warning_lines(s["per_subject"])
     bad = [p for p in s["per_subject"] if p["status"] != Status.SOLVED]
     if bad:
@@ -308,8 +308,7 @@ def _input_warning_lines(per_subject: Sequence[Mapping[str, Any]]) -> list[str]:
         return []
     lines = ["", f"input warnings ({len(warned)} of {len(per_subject)} subjects; the data as given, "
                  "slipfit.models.plausibility):", ""]
-    return lines + [f"- {p['subject_id']}: " + "; ".join(f"[{w['code']}] {w['message']}"
-                                                        for w in p["input_warnings"]) for p in warned]
+    return lines + [f"- {p['subject_id']}: {warning_text(p['input_warnings'])}" for p in warned]
 
 
 def summary_markdown(summary: Mapping[str, Any]) -> str:

@@ -107,7 +107,7 @@ def ingest(files: Iterable, mass_kg: float, *, belt_speed: float | None = None,
                                     leg_length_source=leg_length_source, notes=notes,
                                     settings=settings)
     # the ranges of walking (a treadmill recording without its belt speed, steps no walker has)
-    subject["provenance"]["warnings"] += [f"[{w['code']}] {w['message']}" for w in
+    subject["provenance"]["warnings"] += [plausibility.warning_text([w]) for w in
                                           plausibility.raise_errors(
                                               plausibility.check_recording(subject, belt_speed))]
     return (subject, analyses) if return_analyses else subject

@@ -40,6 +40,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from slipfit.models.plausibility import warning_text
 from slipfit.models.status import Status
 
 from ..cohort.cv import CV_TARGETS, is_cv_variant, json_safe, read_cv_summaries
@@ -401,8 +402,7 @@ def _quality_blocks(fits: Sequence[StoredFit], n_ok: int) -> list[Block]:
                    "re-simulated and verified (status solved), but it misses its data or walks as "
                    "no person does (slipfit.fits.fitting.quality; ranges in "
                    "slipfit.models.plausibility)."))
-    b.append(("ul", [f"{f.label}: " + "; ".join(f"[{x['code']}] {x['message']}" for x in w)
-                     for f, w in warned]))
+    b.append(("ul", [f"{f.label}: {warning_text(w)}" for f, w in warned]))
     return b
 
 
@@ -417,8 +417,7 @@ def _input_blocks(fits: Sequence[StoredFit]) -> list[Block]:
             ("p", f"{len(warned)} of {len(fits)} fits have subjects whose data are unusual or "
                   "contradict each other (slipfit.models.plausibility): no gait can match such "
                   "data everywhere, so their errors and held-out predictions carry it."),
-            ("ul", [f"{f.label}: " + "; ".join(f"[{x['code']}] {x['message']}" for x in w)
-                    for f, w in warned])]
+            ("ul", [f"{f.label}: {warning_text(w)}" for f, w in warned])]
 
 
 def _by_legs(fits: Sequence[StoredFit]) -> dict[tuple[str, ...], list[StoredFit]]:
